@@ -1,0 +1,72 @@
+"""The scenario: everything one simulation needs, as frozen data.
+
+A scenario file (TOML) maps one to one onto :class:`Scenario`; :mod:`sailsim.io` reads and writes
+it.  Every default documented here is the one a file gets when it leaves the key out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .params import Boat, Current, Environment, Wind, param
+
+__all__ = ["OpenLoop", "Solver", "Actuators", "Scenario", "MODELS", "FORCE_MODES", "SOLVER_METHODS"]
+
+MODELS = ("3dof", "4dof", "6dof")
+FORCE_MODES = ("exact", "simplified")
+SOLVER_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+ACTUATOR_KINDS = ("ideal", "servo")
+
+
+@dataclass(frozen=True)
+class OpenLoop:
+    """``[control] mode = "open_loop"``: sail and rudder angles held constant."""
+
+    mode: str = param("open_loop", unit="-", check="any", doc='"open_loop"')
+    delta_s: float = param(0.0, unit="rad", check="any", doc="sail angle delta_s, held")
+    delta_r: float = param(0.0, unit="rad", check="any", doc="rudder angle delta_r, held")
+
+
+@dataclass(frozen=True)
+class Solver:
+    """``[solver]``: the scipy integrator (default: RK45, ``max_step = 0.5`` s as in the paper, section 5)."""
+
+    method: str = param("RK45", unit="-", check="any", doc="one of " + ", ".join(SOLVER_METHODS))
+    max_step: float = param(0.5, unit="s", check="positive", doc="largest integration step")
+    rtol: float = param(1e-6, unit="1", check="positive", doc="relative tolerance")
+    atol: float = param(1e-8, unit="SI", check="positive", doc="absolute tolerance")
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """``[actuators]``: ``kind = "ideal"`` (angles follow commands at once, delta_dot = 0) or ``"servo"``.
+
+    A servo makes each angle a state: ``delta_dot = clip((command - delta) / time_constant, -rate_max,
+    rate_max)``, a first-order lag that is also rate-limited (``rate_max = inf`` for a pure lag).
+    Its ``delta_dot`` enters the apparent velocities of the sail and rudder (eqs. 1, 3).
+    """
+
+    kind: str = param("ideal", unit="-", check="any", doc='"ideal" or "servo"')
+    sail_time_constant: float = param(0.5, unit="s", check="positive", doc="sail servo time constant")
+    sail_rate_max: float = param(math.radians(30.0), unit="rad/s", check="positive_or_inf", doc="sail servo rate limit")
+    rudder_time_constant: float = param(0.1, unit="s", check="positive", doc="rudder servo time constant")
+    rudder_rate_max: float = param(math.radians(60.0), unit="rad/s", check="positive_or_inf", doc="rudder servo rate limit")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation: model, boat, environment, disturbances, initial state, control, solver."""
+
+    boat: Boat = param(unit="-", doc="[boat] table: preset, file or inline tables", required=True)
+    model: str = param("3dof", unit="-", check="any", doc='"3dof", "4dof" or "6dof"')
+    t_final: float = param(100.0, unit="s", check="positive", doc="simulated time")
+    output_dt: float = param(0.5, unit="s", check="positive", doc="time between output rows")
+    forces: str = param("exact", unit="-", check="any", doc='"exact" foil force of (1) with (11), or "simplified" (12)-(13)')
+    environment: Environment = field(default_factory=Environment, metadata={"unit": "-", "check": "any", "doc": "[environment]", "required": False})
+    wind: Wind = field(default_factory=Wind, metadata={"unit": "-", "check": "any", "doc": "[wind]", "required": False})
+    current: Current = field(default_factory=Current, metadata={"unit": "-", "check": "any", "doc": "[current]", "required": False})
+    initial: dict[str, float] = field(default_factory=dict, metadata={"unit": "SI", "check": "any", "doc": "[initial] state by column name; missing ones are zero", "required": False})
+    control: OpenLoop = field(default_factory=OpenLoop, metadata={"unit": "-", "check": "any", "doc": "[control]", "required": False})
+    actuators: Actuators = field(default_factory=Actuators, metadata={"unit": "-", "check": "any", "doc": "[actuators]", "required": False})
+    solver: Solver = field(default_factory=Solver, metadata={"unit": "-", "check": "any", "doc": "[solver]", "required": False})
