@@ -1,0 +1,339 @@
+"""The file boundary: boat and scenario TOML files in, validated frozen dataclasses out, and back.
+
+Validation is driven by the field metadata of :mod:`sailsim.params` and :mod:`sailsim.scenario`
+(``unit``, ``check``, ``doc``, ``required``), so a field's range and unit are written once.  Every bad
+input raises :class:`InputError`, whose one-line message names the file, the dotted field, the value
+and what was expected, e.g.::
+
+    boat.toml: field 'hull.m' = -1.0: expected a finite number > 0 (kg)
+
+All values are SI units and radians, as everywhere in sailsim.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any
+
+from .params import CHECKS, Boat, Environment
+from .presets import PRESETS, complete_six_dof
+from .scenario import ACTUATOR_KINDS, FORCE_MODES, MODELS, SOLVER_METHODS, OpenLoop, Scenario
+
+__all__ = [
+    "InputError",
+    "MISSING",
+    "CHOICES",
+    "STATE_NAMES",
+    "from_table",
+    "load_boat",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_to_toml",
+    "boat_to_toml",
+]
+
+#: ``[control] mode`` -> the dataclass its table is read into.
+CONTROL_MODES = {"open_loop": OpenLoop}
+
+#: Fields that take one of a fixed set of strings: dotted path (from the scenario's root) -> allowed values.
+CHOICES: dict[str, tuple[str, ...]] = {
+    "model": MODELS,
+    "forces": FORCE_MODES,
+    "solver.method": SOLVER_METHODS,
+    "actuators.kind": ACTUATOR_KINDS,
+    "control.mode": tuple(CONTROL_MODES),
+    "boat.preset": tuple(PRESETS),
+}
+
+#: State variables of each model, in trajectory-column order (``[initial]`` keys).
+STATE_NAMES: dict[str, tuple[str, ...]] = {
+    "3dof": ("x", "y", "psi", "u", "v", "r"),
+    "4dof": ("x", "y", "psi", "u", "v", "r", "phi", "p"),
+    "6dof": ("x", "y", "psi", "u", "v", "r", "z", "phi", "theta", "w", "p", "q"),
+}
+#: Actuator angles, states of the run when ``[actuators] kind = "servo"``; allowed in ``[initial]`` always.
+ACTUATOR_STATES = ("delta_s", "delta_r")
+_STATE_UNITS = {
+    "x": "m", "y": "m", "z": "m", "psi": "rad", "phi": "rad", "theta": "rad",
+    "u": "m/s", "v": "m/s", "w": "m/s", "r": "rad/s", "p": "rad/s", "q": "rad/s",
+    "delta_s": "rad", "delta_r": "rad",
+}
+
+_BOAT_EXPECTED = 'exactly one of preset = "NAME", file = "PATH" or the boat inline (name, [boat.sail], ...)'
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "missing"
+
+
+#: The ``value`` of an :class:`InputError` for a required field that is absent.
+MISSING = _Missing()
+
+
+class InputError(Exception):
+    """A bad input: names the file, the dotted field, the value and what was expected.
+
+    Attributes: ``file`` (the path, or ``"<scenario>"`` for a dict), ``field`` (dotted, e.g.
+    ``"boat.hull.m"``; ``""`` for the whole file), ``value`` (:data:`MISSING` when absent) and
+    ``expected`` (words with the unit, the range or the allowed values).  ``problem`` replaces the
+    default ``field 'F' = VALUE`` part of the message (unknown key, missing file, TOML syntax).
+    """
+
+    def __init__(self, file: Any, field: str = "", value: Any = None, expected: str = "", *, problem: str | None = None):
+        self.file, self.field, self.value, self.expected = str(file), field, value, expected
+        problem = f"field '{field}' = {value!r}" if problem is None else problem
+        super().__init__(f"{self.file}: {problem}" + (f": expected {expected}" if expected else ""))
+
+
+# ---------------------------------------------------------------------------------------------- reading
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key
+
+
+def _unit_words(unit: str) -> str:
+    return {"1": "dimensionless", "SI": "SI units"}.get(unit, unit)
+
+
+def _number_words(check: str, unit: str) -> str:
+    return f"{CHECKS[check][1]} ({_unit_words(unit)})"
+
+
+def _table(value: Any, file: str, path: str) -> dict:
+    """``value`` if it is a TOML table, else an :class:`InputError` for ``path``."""
+    if not isinstance(value, dict):
+        raise InputError(file, path, value, f"a table [{path}]")
+    return value
+
+
+def _number(value: Any, check: str, unit: str, file: str, path: str) -> float:
+    """``value`` as a float: an int or float (not a bool) passing ``CHECKS[check]``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not CHECKS[check][0](float(value)):
+        raise InputError(file, path, value, _number_words(check, unit))
+    return float(value)
+
+
+def _choice(value: Any, file: str, path: str) -> str:
+    """``value`` if it is one of ``CHOICES[path]``."""
+    if value not in CHOICES[path]:  # also rejects non-strings
+        raise InputError(file, path, value, _expected(str, {}, path))
+    return value
+
+
+def _check_keys(table: dict, allowed: typing.Iterable[str], file: str, prefix: str, suffix: str = "") -> None:
+    """An :class:`InputError` for the first key of ``table`` not in ``allowed``."""
+    allowed = tuple(allowed)
+    for key in table:
+        if key not in allowed:
+            raise InputError(file, _join(prefix, key), table[key], "one of the keys " + ", ".join(allowed) + suffix,
+                             problem=f"unknown key '{_join(prefix, key)}'")
+
+
+def _expected(hint: Any, meta: dict, path: str) -> str:
+    """What a field of type ``hint`` takes, in words with its unit, range or allowed values."""
+    if dataclasses.is_dataclass(hint):
+        return f"a table [{path}]"
+    if hint is str:
+        return "one of " + ", ".join(map(repr, CHOICES[path])) if path in CHOICES else "a string"
+    if typing.get_origin(hint) is tuple:
+        return f"an array of {len(typing.get_args(hint))} numbers, each {_number_words(meta['check'], meta['unit'])}"
+    return _number_words(meta["check"], meta["unit"])
+
+
+def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
+    """One field's value, parsed and checked against its type hint and metadata."""
+    if dataclasses.is_dataclass(hint):
+        return from_table(hint, value, file, path)
+    if hint is str:
+        if path in CHOICES:
+            return _choice(value, file, path)
+        if not isinstance(value, str):
+            raise InputError(file, path, value, _expected(hint, meta, path))
+        return value
+    if typing.get_origin(hint) is tuple:
+        if not isinstance(value, list) or len(value) != len(typing.get_args(hint)):
+            raise InputError(file, path, value, _expected(hint, meta, path))
+        return tuple(_number(v, meta["check"], meta["unit"], file, f"{path}[{i}]") for i, v in enumerate(value))
+    if hint in (float, float | None):  # None (derive) is a missing key: TOML has no null
+        return _number(value, meta["check"], meta["unit"], file, path)
+    raise TypeError(f"sailsim.io cannot read a field of type {hint} ({path})")
+
+
+def from_table(cls: type, table: dict, file: str = "<scenario>", prefix: str = "", given: dict | None = None) -> Any:
+    """An instance of the frozen dataclass ``cls`` from a TOML table, validated by its field metadata.
+
+    ``file`` and ``prefix`` (the dotted path of ``table``, ``""`` at the root) only name things in
+    errors.  Nested dataclass fields are sub-tables; ``given`` holds fields the caller has already
+    built (they are not read from ``table``).  Absent optional fields take their defaults; unknown
+    keys, absent required fields and bad values raise :class:`InputError`.
+    """
+    table = _table(table, file, prefix)
+    fields = dataclasses.fields(cls)
+    _check_keys(table, (f.name for f in fields), file, prefix)
+    hints = typing.get_type_hints(cls)
+    values = dict(given or {})
+    for f in fields:
+        path = _join(prefix, f.name)
+        if f.name in values:
+            continue
+        if f.name in table:
+            values[f.name] = _value(hints[f.name], f.metadata, table[f.name], file, path)
+        elif f.metadata.get("required"):
+            raise InputError(file, path, MISSING, _expected(hints[f.name], f.metadata, path))
+    return cls(**values)
+
+
+def _read_toml(path: str | Path) -> dict:
+    """The parsed TOML file at ``path``; a missing file or bad syntax raises :class:`InputError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, problem="file does not exist")
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise InputError(path, problem=f"invalid TOML: {err}") from None
+
+
+def load_boat(path: str | Path, environment: Environment = Environment()) -> Boat:
+    """The boat of a boat file (top-level ``name``; tables [sail] [rudder] [keel] [hull] [limits]
+    [six_dof], keys as in :mod:`sailsim.params`), its 6-DOF defaults filled for ``environment``."""
+    boat = from_table(Boat, _read_toml(path), str(path))
+    return complete_six_dof(boat, environment)
+
+
+def _boat_from_table(table: Any, environment: Environment, file: str, base_dir: Path) -> Boat:
+    """``[boat]``: ``preset = "NAME"``, ``file = "PATH"`` (relative to ``base_dir``) or the boat inline."""
+    table = _table(table, file, "boat")
+    inline = table.keys() - {"preset", "file"}
+    if ("preset" in table) + ("file" in table) + bool(inline) != 1:
+        raise InputError(file, "boat", sorted(table), _BOAT_EXPECTED)
+    if "preset" in table:
+        return complete_six_dof(PRESETS[_choice(table["preset"], file, "boat.preset")], environment)
+    if "file" in table:
+        name = table["file"]
+        path = base_dir / name if isinstance(name, str) else None
+        if path is None or not path.is_file():
+            raise InputError(file, "boat.file", name, f"the path of an existing boat file, relative to {base_dir}")
+        return load_boat(path, environment)
+    return complete_six_dof(from_table(Boat, table, file, "boat"), environment)
+
+
+def _control_from_table(table: Any, file: str) -> OpenLoop:
+    """``[control]``: the dataclass of its ``mode`` (default ``"open_loop"``), read from the table."""
+    table = _table(table, file, "control")
+    mode = _choice(table.get("mode", "open_loop"), file, "control.mode")
+    return from_table(CONTROL_MODES[mode], table, file, "control")
+
+
+def _full_initial(model: str, actuators: str, initial: dict[str, float]) -> dict[str, float]:
+    """Every state of the run at its initial value, zero where missing.
+
+    The states are the model's (:data:`STATE_NAMES`) and the actuator angles, which are states with
+    ``actuators = "servo"`` and are kept whenever given.
+    """
+    actuator_names = tuple(n for n in ACTUATOR_STATES if actuators == "servo" or n in initial)
+    return {n: float(initial.get(n, 0.0)) for n in STATE_NAMES[model] + actuator_names}
+
+
+def _initial_from_table(table: Any, model: str, actuators: str, file: str) -> dict[str, float]:
+    """``[initial]``: state values by column name (units of ``_STATE_UNITS``); names depend on ``model``."""
+    table = _table(table, file, "initial")
+    allowed = STATE_NAMES[model] + ACTUATOR_STATES
+    _check_keys(table, allowed, file, "initial", f" (model {model!r})")
+    values = {n: _number(v, "any", _STATE_UNITS[n], file, f"initial.{n}") for n, v in table.items()}
+    return _full_initial(model, actuators, values)
+
+
+def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Path = ".") -> Scenario:
+    """A validated, fully resolved :class:`Scenario` from a parsed scenario table.
+
+    ``file`` names the source in errors; a ``[boat] file`` is relative to ``base_dir``.  The boat's
+    6-DOF defaults are filled for the scenario's environment, and ``initial`` holds every state of the
+    run (zero where not given).  Cross-field check: ``output_dt <= t_final``.
+    """
+    data = _table(data, file, "")
+    environment = from_table(Environment, data.get("environment", {}), file, "environment")
+    if "boat" not in data:
+        raise InputError(file, "boat", MISSING, _BOAT_EXPECTED)
+    given = {
+        "environment": environment,
+        "boat": _boat_from_table(data["boat"], environment, file, Path(base_dir)),
+        "control": _control_from_table(data.get("control", {}), file),
+        "initial": {},  # needs the model and actuators: read below
+    }
+    scenario = from_table(Scenario, data, file, "", given)
+    if scenario.output_dt > scenario.t_final:
+        raise InputError(file, "output_dt", scenario.output_dt, f"a number <= t_final = {scenario.t_final!r} (s)")
+    initial = _initial_from_table(data.get("initial", {}), scenario.model, scenario.actuators.kind, file)
+    return dataclasses.replace(scenario, initial=initial)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """The validated, fully resolved scenario of a scenario file (see :func:`scenario_from_dict`)."""
+    return scenario_from_dict(_read_toml(path), str(path), Path(path).parent)
+
+
+# ---------------------------------------------------------------------------------------------- writing
+
+
+def _toml_string(s: str) -> str:
+    escaped = "".join(
+        "\\" + c if c in '"\\' else f"\\u{ord(c):04x}" if c < " " or c == "\x7f" else c for c in s)
+    return f'"{escaped}"'
+
+
+def _toml_value(v: Any) -> str:
+    """A TOML value: floats by ``repr`` (exact round trip), ``inf``, arrays, quoted strings."""
+    if isinstance(v, str):
+        return _toml_string(v)
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    v = float(v)
+    return ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+
+
+def _toml_tables(obj: Any, prefix: str = "") -> list[str]:
+    """Lines of ``obj`` (a dataclass or a dict of floats) as the TOML table ``prefix``, sub-tables after.
+
+    Dataclass keys carry their doc and unit as a comment; ``None`` fields (derived defaults) are left out.
+    """
+    if isinstance(obj, dict):
+        items = [(k, v, f"[{_STATE_UNITS[k]}]") for k, v in obj.items()]
+    else:
+        items = [(f.name, getattr(obj, f.name),
+                  f.metadata["doc"] + ("" if f.metadata["unit"] == "-" else f" [{f.metadata['unit']}]"))
+                 for f in dataclasses.fields(obj)]
+    lines = [f"[{prefix}]"] if prefix else []
+    tables = []
+    for key, value, comment in items:
+        if dataclasses.is_dataclass(value) or isinstance(value, dict):
+            tables += _toml_tables(value, _join(prefix, key))
+        elif value is not None:
+            lines.append(f"{key} = {_toml_value(value)}  # {comment}")
+    return lines + [""] + tables
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """The fully resolved scenario as TOML: every default written, the boat inline with its completed
+    [boat.six_dof], ``[initial]`` with every state of the run; :func:`scenario_from_dict` of the parsed
+    text gives back the scenario (as resolved by the loader)."""
+    resolved = dataclasses.replace(
+        scenario,
+        boat=complete_six_dof(scenario.boat, scenario.environment),
+        initial=_full_initial(scenario.model, scenario.actuators.kind, scenario.initial),
+    )
+    header = "# Written by sailsim: the fully resolved scenario, it reproduces the run.\n"
+    return header + "\n".join(_toml_tables(resolved)).rstrip() + "\n"
+
+
+def boat_to_toml(boat: Boat) -> str:
+    """A boat file for ``boat`` (read it with :func:`load_boat`); ``None`` six_dof fields are left out."""
+    header = f"# Boat file written by sailsim: boat {boat.name!r}.\n"
+    return header + "\n".join(_toml_tables(boat)).rstrip() + "\n"
