@@ -31,7 +31,7 @@ _RHO_WATER = 1025.0  # kg/m^3, only to derive the preset's numbers below
 _G = 9.81  # m/s^2, idem
 _L_WL = 1.311  # m, waterline length
 _B_WL = 0.364  # m, waterline beam
-_VOLUME = 0.0149  # m^3, displaced volume
+_VOLUME = 15.3 / _RHO_WATER  # m^3, displaced volume m / rho_water = 0.01493 (listed as 0.0149): floats level at z = 0
 _A_WP = 0.3224  # m^2, waterplane area
 _I_Y = 1.63  # kg m^2, pitch inertia of the rigid body
 _C_WP = _A_WP / (_L_WL * _B_WL)  # waterplane coefficient, 0.676

@@ -30,12 +30,16 @@ class OpenLoop:
 
 @dataclass(frozen=True)
 class Solver:
-    """``[solver]``: the scipy integrator (default: RK45, ``max_step = 0.5`` s as in the paper, section 5)."""
+    """``[solver]``: the scipy integrator.
+
+    Defaults are the paper's setting (section 5): a variable-step Runge-Kutta (RK45, Matlab's ode45
+    with its default tolerances, rtol 1e-3 and atol 1e-6) with a maximum step of 0.5 s.
+    """
 
     method: str = param("RK45", unit="-", check="any", doc="one of " + ", ".join(SOLVER_METHODS))
     max_step: float = param(0.5, unit="s", check="positive", doc="largest integration step")
-    rtol: float = param(1e-6, unit="1", check="positive", doc="relative tolerance")
-    atol: float = param(1e-8, unit="SI", check="positive", doc="absolute tolerance")
+    rtol: float = param(1e-3, unit="1", check="positive", doc="relative tolerance")
+    atol: float = param(1e-6, unit="SI", check="positive", doc="absolute tolerance")
 
 
 @dataclass(frozen=True)

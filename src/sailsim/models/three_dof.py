@@ -1,0 +1,36 @@
+"""The 3-DOF control model (17)-(18): surge, sway and yaw, no roll (phi = 0), m33 ~ m22."""
+
+from __future__ import annotations
+
+from ..physics.frames import namespace, rot_z, to_inertial
+from ..physics.hull import coriolis
+from .base import Inputs, Kinematics, loads_on, triple
+
+STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
+
+
+def kinematics(state) -> Kinematics:
+    """``R = R_psi``, ``v = (V_long, V_lat, 0)``, ``omega = (0, 0, r)``."""
+    xp = namespace(state)
+    psi, u, v, r = state[..., 2], state[..., 3], state[..., 4], state[..., 5]
+    zero = xp.zeros_like(u)
+    return Kinematics(rot_z(psi), xp.stack([u, v, zero], axis=-1), xp.stack([zero, zero, r], axis=-1))
+
+
+def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = True):
+    """``d/dt (x, y, psi, u, v, r)``: (8) for the position, (17) for ``u, v`` and (18) for ``r``."""
+    xp = namespace(state)
+    hull = boat.hull
+    kin = kinematics(state)
+    loads = loads_on(kin, inputs, boat, environment, wind, current, exact)
+    # -omega x M v = (m22 r v, -m11 r u, 0): the Coriolis terms of (17)
+    mass = triple(hull.m11, hull.m22, hull.m22)
+    coriolis_force, _ = coriolis(mass, triple(hull.J11, hull.J33, hull.J33), kin.v, kin.omega)
+    acceleration = (loads.force + coriolis_force) / mass
+    r_dot = loads.torque[..., 2] / hull.J33
+    position_dot = to_inertial(kin.R, kin.v)
+    return xp.stack([position_dot[..., 0], position_dot[..., 1], state[..., 5],
+                     acceleration[..., 0], acceleration[..., 1], r_dot], axis=-1)
+
+
+THREE_DOF = ("3dof", STATE_NAMES, rhs, kinematics)

@@ -1,0 +1,138 @@
+"""Frames and small vector algebra, batch-first: vectors are ``(..., 3)``, rotations ``(..., 3, 3)``.
+
+Inertial frame North-West-Up, body frame at G (x forward, y to port, z up); ``R`` maps body
+coordinates to inertial ones, ``x^I = R x^B`` (the paper's ``R = R^I_B``, section 2).
+Every function takes NumPy arrays, Python floats or any array-API namespace's arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "namespace", "E1", "E2", "E3", "dot", "cross", "norm", "skew", "scalar",
+    "rot_x", "rot_y", "rot_z", "euler_zyx", "to_body", "to_inertial",
+    "foil_axes", "wrap_angle", "wind_velocity",
+]
+
+
+def namespace(*arrays):
+    """The array namespace of the first array that has one (NumPy for floats and lists)."""
+    for a in arrays:
+        if type(a) is np.ndarray:
+            return np
+        if hasattr(a, "__array_namespace__") and not isinstance(a, np.generic):
+            return a.__array_namespace__()
+    return np
+
+
+def scalar(x):
+    """A batch of scalars ``(...)`` as ``(..., 1)``, to scale vectors ``(..., 3)``."""
+    if type(x) is float:
+        return x
+    xp = namespace(x)
+    return xp.asarray(x)[..., None]
+
+
+def dot(a, b):
+    """Scalar product over the last axis."""
+    return (a * b).sum(axis=-1)
+
+
+_NEXT = np.array([1, 2, 0])  # index k+1 (mod 3)
+_PREV = np.array([2, 0, 1])  # index k+2 (mod 3)
+
+#: Unit vectors e_1, e_2, e_3 (broadcast against any ``(..., 3)`` array).
+E1, E2, E3 = np.eye(3)
+
+
+def cross(a, b):
+    """Cross product over the last axis of two ``(..., 3)`` arrays."""
+    return a[..., _NEXT] * b[..., _PREV] - a[..., _PREV] * b[..., _NEXT]
+
+
+def norm(a):
+    """Euclidean norm over the last axis."""
+    xp = namespace(a)
+    return xp.sqrt((a * a).sum(axis=-1))
+
+
+def skew(x):
+    """The skew-symmetric matrix ``x_x`` with ``x_x y = x cross y`` (section 2)."""
+    xp = namespace(x)
+    zero = xp.zeros_like(x[..., 0])
+    x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
+    rows = [xp.stack([zero, -x3, x2], axis=-1), xp.stack([x3, zero, -x1], axis=-1),
+            xp.stack([-x2, x1, zero], axis=-1)]
+    return xp.stack(rows, axis=-2)
+
+
+def _rotation(angle, axis: int):
+    xp = namespace(angle)
+    angle = xp.asarray(angle, dtype=xp.float64)
+    c, s = xp.cos(angle), xp.sin(angle)
+    one, zero = xp.ones_like(c), xp.zeros_like(c)
+    if axis == 0:
+        entries = [one, zero, zero, zero, c, -s, zero, s, c]
+    elif axis == 1:
+        entries = [c, zero, s, zero, one, zero, -s, zero, c]
+    else:
+        entries = [c, -s, zero, s, c, zero, zero, zero, one]
+    return xp.reshape(xp.stack(entries, axis=-1), angle.shape + (3, 3))
+
+
+def rot_x(phi):
+    """Roll rotation ``R_phi`` of section 3.2.2."""
+    return _rotation(phi, 0)
+
+
+def rot_y(theta):
+    """Pitch rotation about the body y axis (positive: bow down)."""
+    return _rotation(theta, 1)
+
+
+def rot_z(psi):
+    """Yaw rotation ``R_psi`` of section 3.2.2."""
+    return _rotation(psi, 2)
+
+
+def euler_zyx(phi, theta, psi):
+    """``R = R_psi R_theta R_phi`` (roll, pitch, yaw; reduces to ``R_psi R_phi`` of 3.2.2 at theta = 0)."""
+    return rot_z(psi) @ rot_y(theta) @ rot_x(phi)
+
+
+def to_body(R, vector_inertial):
+    """Body coordinates ``R^T x^I`` of an inertial vector."""
+    return (R.mT @ vector_inertial[..., None])[..., 0]
+
+
+def to_inertial(R, vector_body):
+    """Inertial coordinates ``R x^B`` of a body vector."""
+    return (R @ vector_body[..., None])[..., 0]
+
+
+def foil_axes(delta):
+    """Body coordinates of a foil frame's ``i`` and ``j`` axes, rotated by ``delta`` about z (rad)."""
+    xp = namespace(delta)
+    delta = xp.asarray(delta, dtype=xp.float64)
+    c, s, zero = xp.cos(delta), xp.sin(delta), xp.zeros_like(delta)
+    return xp.stack([c, s, zero], axis=-1), xp.stack([-s, c, zero], axis=-1)
+
+
+def wrap_angle(angle):
+    """Angle wrapped to ``[-pi, pi)`` (rad)."""
+    xp = namespace(angle)
+    return (xp.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def wind_velocity(speed, direction):
+    """True wind velocity, inertial frame: ``v_w = -speed (cos direction, sin direction, 0)``.
+
+    ``direction`` is where the wind comes FROM, measured like psi (design.md section 2).
+    """
+    xp = namespace(speed, direction)
+    speed = xp.asarray(speed, dtype=xp.float64)
+    direction = xp.asarray(direction, dtype=xp.float64)
+    return xp.stack([-speed * xp.cos(direction), -speed * xp.sin(direction), xp.zeros_like(speed * direction)], axis=-1)

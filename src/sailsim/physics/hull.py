@@ -1,0 +1,66 @@
+"""Hull: resistance and rotational damping (3.1.4), hydrostatic restoring (3.1.5), inertial terms (9), (14).
+
+Body-frame vectors ``(..., 3)``; coefficients are per-axis triples (or broadcastable arrays).
+"""
+
+from __future__ import annotations
+
+from .frames import cross, namespace, scalar
+
+__all__ = ["resistance", "rotational_damping", "restoring", "coriolis", "munk_moment"]
+
+
+def _quadratic_linear(x, quadratic, linear):
+    xp = namespace(x)
+    return -xp.asarray(quadratic) * xp.abs(x) * x - xp.asarray(linear) * x
+
+
+def resistance(relative_velocity, quadratic, linear):
+    """Hull resistance of 3.1.4, N: ``F_d = -c_1 |v_a.e| (v_a.e) e - c_2 (v_a.e) e`` per body axis.
+
+    The paper writes ``-c_1 (v_a.e)^2 e``; written with ``|v_a.e|`` the term opposes motion in both
+    directions, as resistance must.  ``relative_velocity = v - v_c`` in the body frame (m/s).
+    """
+    return _quadratic_linear(relative_velocity, quadratic, linear)
+
+
+def rotational_damping(omega, quadratic, linear):
+    """Resistance torque of 3.1.4, N m: ``tau_d = -c_3 |w_i| w_i - c_4 w_i`` per body axis (same sign fix)."""
+    return _quadratic_linear(omega, quadratic, linear)
+
+
+def restoring(R, weight, buoyancy, gm_transverse, gm_longitudinal, phi, theta):
+    """Restoring force and torque of 3.1.5 in the body frame (N, N m).
+
+    ``F_res = (F_B - m g) k_0`` with buoyancy ``F_B = rho_water g (displaced volume)``; the torque
+    ``F_B x GM`` with the metacentric heights ``GM_T`` (= l_phi) and ``GM_L``:
+    ``tau_res = -F_B (GM_T sin(phi) cos(theta), GM_L sin(theta), 0)``, which at ``theta = 0`` and
+    ``F_B = m g`` is the 4-DOF ``tau_res = -m g l_phi sin(phi) e_1`` of section 3.2.2.
+    """
+    xp = namespace(phi, theta)
+    up_in_body = R[..., 2, :]  # k_0 in body coordinates: third row of R
+    force = scalar(buoyancy - weight) * up_in_body
+    torque = xp.stack([
+        -buoyancy * gm_transverse * xp.sin(phi) * xp.cos(theta),
+        -buoyancy * gm_longitudinal * xp.sin(theta),
+        xp.zeros_like(phi * theta * buoyancy),
+    ], axis=-1)
+    return force, torque
+
+
+def coriolis(mass_diag, inertia_diag, v, omega):
+    """Rigid-body plus added-mass Coriolis terms on the right of (14): ``(-omega x M v, -omega x J omega)``.
+
+    ``mass_diag = (m11, m22, m33)``, ``inertia_diag = (J11, J22, J33)``, arrays ``(..., 3)``; with ``omega = (0, 0, r)`` and
+    ``v = (u, v, 0)`` the first gives the ``m22 r v`` and ``-m11 r u`` of the 3-DOF model (17).
+    """
+    return -cross(omega, mass_diag * v), -cross(omega, inertia_diag * omega)
+
+
+def munk_moment(added_mass_diag, v):
+    """The moment ``-v x A_11 v`` that ``C_A(nu) nu`` of (9) adds to (14), N m.
+
+    (14) leaves it out; with ``A_11 = diag(a11, a22, a33)`` its yaw part is ``-(a22 - a11) u v``.
+    """
+    return -cross(v, added_mass_diag * v)
+

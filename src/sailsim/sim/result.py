@@ -1,0 +1,60 @@
+"""Simulation results as values: columns by name, a success flag and a message."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Result"]
+
+
+@dataclass(frozen=True)
+class Result:
+    """A trajectory: one row per output time.
+
+    ``columns`` maps each column name (``t``, the model's states, ``delta_s``, ``delta_r``,
+    diagnostics, controller outputs) to an array ``(n_rows,)`` in SI units and radians.
+    ``success`` is False when the solver failed; the rows computed before the failure are kept.
+    """
+
+    columns: dict[str, np.ndarray]
+    success: bool = True
+    message: str = "ok"
+    scenario: object = field(default=None, compare=False, repr=False)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Output times (s)."""
+        return self.columns["t"]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+    @property
+    def names(self) -> list[str]:
+        """Column names, in file order."""
+        return list(self.columns)
+
+    def to_csv(self, path) -> Path:
+        """Write the trajectory CSV (a header row of column names, then one row per output time)."""
+        path = Path(path)
+        with path.open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.names)
+            for row in zip(*(self.columns[name] for name in self.names)):
+                writer.writerow([repr(float(value)) for value in row])
+        return path
+
+    def to_dataframe(self):
+        """The trajectory as a pandas DataFrame (needs pandas: ``pip install 'sailsim[pandas]'``)."""
+        try:
+            import pandas as pd
+        except ImportError as error:  # pragma: no cover - depends on the environment
+            raise ImportError("to_dataframe() needs pandas: pip install 'sailsim[pandas]'") from error
+        return pd.DataFrame({name: values for name, values in self.columns.items()})
