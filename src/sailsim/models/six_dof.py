@@ -8,7 +8,7 @@ and ``C_T(nu) nu`` is (14)'s ``omega x M v``, ``omega x J omega`` plus the Munk 
 
 from __future__ import annotations
 
-from ..physics.frames import namespace, euler_zyx, to_body, to_inertial
+from ..physics.frames import euler_zyx, namespace, scalar, to_body, to_inertial
 from ..physics.hull import coriolis, munk_moment, resistance, restoring, rotational_damping
 from .base import Inputs, Kinematics, loads_on, triple
 
@@ -45,7 +45,7 @@ def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = T
     heave_force = resistance(kin.v - to_body(kin.R, current), 0.0, triple(zero, zero, six.heave_damping + zero))
     pitch_torque = rotational_damping(kin.omega, 0.0, triple(zero, six.pitch_damping + zero, zero))
     force = loads.force + coriolis_force + restoring_force + heave_force
-    torque = (loads.torque + coriolis_torque + munk_moment(mass - hull.m, kin.v)
+    torque = (loads.torque + coriolis_torque + munk_moment(mass - scalar(hull.m), kin.v)
               + restoring_torque + pitch_torque)
     v_dot, omega_dot = force / mass, torque / inertia
     position_dot = to_inertial(kin.R, kin.v)
