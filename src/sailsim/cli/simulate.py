@@ -1,0 +1,34 @@
+"""``sailsim simulate SCENARIO --out DIR``: one run, its trajectory and its resolved scenario."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..io import load_scenario, scenario_to_toml
+from ..sim import simulate
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate", help="simulate one scenario file",
+        description="Simulate SCENARIO and write DIR/trajectory.csv and DIR/scenario.toml, the fully "
+                    "resolved scenario that reproduces the run.")
+    parser.add_argument("scenario", help="scenario file (TOML)")
+    parser.add_argument("--out", default="out", help="output directory (default: out)")
+    parser.set_defaults(run=run)
+
+
+def run(args) -> int:
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.toml").write_text(scenario_to_toml(scenario))
+    result = simulate(scenario)
+    result.to_csv(out / "trajectory.csv")
+    if not result.success:
+        print(f"sailsim: {args.scenario}: run failed: {result.message}; "
+              f"wrote the {len(result)} rows computed before it to {out / 'trajectory.csv'}", file=sys.stderr)
+        return 1
+    print(f"wrote {out / 'trajectory.csv'} ({len(result)} rows) and {out / 'scenario.toml'}")
+    return 0
