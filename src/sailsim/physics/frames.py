@@ -37,26 +37,25 @@ def scalar(x):
 
 
 def dot(a, b):
-    """Scalar product over the last axis."""
-    return (a * b).sum(axis=-1)
+    """Scalar product over the last axis of ``(..., 3)`` arrays (by components: faster than a reduction)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
-
-_NEXT = np.array([1, 2, 0])  # index k+1 (mod 3)
-_PREV = np.array([2, 0, 1])  # index k+2 (mod 3)
 
 #: Unit vectors e_1, e_2, e_3 (broadcast against any ``(..., 3)`` array).
 E1, E2, E3 = np.eye(3)
 
 
 def cross(a, b):
-    """Cross product over the last axis of two ``(..., 3)`` arrays."""
-    return a[..., _NEXT] * b[..., _PREV] - a[..., _PREV] * b[..., _NEXT]
+    """Cross product over the last axis of two ``(..., 3)`` arrays (by components: no gathers)."""
+    xp = namespace(a, b)
+    a1, a2, a3, b1, b2, b3 = a[..., 0], a[..., 1], a[..., 2], b[..., 0], b[..., 1], b[..., 2]
+    return xp.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
 
 
 def norm(a):
     """Euclidean norm over the last axis."""
     xp = namespace(a)
-    return xp.sqrt((a * a).sum(axis=-1))
+    return xp.sqrt(dot(a, a))
 
 
 def skew(x):
