@@ -21,7 +21,8 @@ from typing import Any
 
 from .params import CHECKS, Boat, Environment
 from .presets import PRESETS, complete_six_dof
-from .scenario import ACTUATOR_KINDS, FORCE_MODES, MODELS, SOLVER_METHODS, OpenLoop, Scenario
+from .scenario import (ACTUATOR_KINDS, FORCE_MODES, MODELS, SAIL_RULES, SAMPLING_MODES, SOLVER_METHODS,
+                       HeadingControl, HeadingReference, OpenLoop, Scenario)
 
 __all__ = [
     "InputError",
@@ -37,7 +38,7 @@ __all__ = [
 ]
 
 #: ``[control] mode`` -> the dataclass its table is read into.
-CONTROL_MODES = {"open_loop": OpenLoop}
+CONTROL_MODES = {"open_loop": OpenLoop, "heading": HeadingControl}
 
 #: Fields that take one of a fixed set of strings: dotted path (from the scenario's root) -> allowed values.
 CHOICES: dict[str, tuple[str, ...]] = {
@@ -46,6 +47,8 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "solver.method": SOLVER_METHODS,
     "actuators.kind": ACTUATOR_KINDS,
     "control.mode": tuple(CONTROL_MODES),
+    "control.sail": SAIL_RULES,
+    "control.sampling": SAMPLING_MODES,
     "boat.preset": tuple(PRESETS),
 }
 
@@ -141,8 +144,12 @@ def _expected(hint: Any, meta: dict, path: str) -> str:
         return f"a table [{path}]"
     if hint is str:
         return "one of " + ", ".join(map(repr, CHOICES[path])) if path in CHOICES else "a string"
+    if hint == str | float:  # a choice of strings or a number
+        return " or ".join(map(repr, CHOICES[path])) + " or " + _number_words(meta["check"], meta["unit"])
     if typing.get_origin(hint) is tuple:
-        return f"an array of {len(typing.get_args(hint))} numbers, each {_number_words(meta['check'], meta['unit'])}"
+        args = typing.get_args(hint)
+        count = "numbers" if args[-1] is Ellipsis else f"{len(args)} numbers"
+        return f"an array of {count}, each {_number_words(meta['check'], meta['unit'])}"
     return _number_words(meta["check"], meta["unit"])
 
 
@@ -156,8 +163,15 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
         if not isinstance(value, str):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return value
+    if hint == str | float:  # one of CHOICES[path] or a number
+        if isinstance(value, str) and value in CHOICES[path]:
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not CHECKS[meta["check"]][0](float(value)):
+            raise InputError(file, path, value, _expected(hint, meta, path))
+        return float(value)
     if typing.get_origin(hint) is tuple:
-        if not isinstance(value, list) or len(value) != len(typing.get_args(hint)):
+        args = typing.get_args(hint)
+        if not isinstance(value, list) or (args[-1] is not Ellipsis and len(value) != len(args)):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return tuple(_number(v, meta["check"], meta["unit"], file, f"{path}[{i}]") for i, v in enumerate(value))
     if hint in (float, float | None):  # None (derive) is a missing key: TOML has no null
@@ -225,11 +239,24 @@ def _boat_from_table(table: Any, environment: Environment, file: str, base_dir: 
     return complete_six_dof(from_table(Boat, table, file, "boat"), environment)
 
 
-def _control_from_table(table: Any, file: str) -> OpenLoop:
+def _check_reference(reference: HeadingReference, file: str) -> None:
+    """``[control.reference]``: at least one time, strictly increasing, one heading per time."""
+    times, path = reference.times, "control.reference"
+    if not times or any(b <= a for a, b in zip(times, times[1:])):
+        raise InputError(file, f"{path}.times", list(times), "a non-empty array of strictly increasing times (s)")
+    if len(reference.headings) != len(times):
+        raise InputError(file, f"{path}.headings", list(reference.headings),
+                         f"an array of {len(times)} headings, one per time of {path}.times (rad)")
+
+
+def _control_from_table(table: Any, file: str) -> OpenLoop | HeadingControl:
     """``[control]``: the dataclass of its ``mode`` (default ``"open_loop"``), read from the table."""
     table = _table(table, file, "control")
     mode = _choice(table.get("mode", "open_loop"), file, "control.mode")
-    return from_table(CONTROL_MODES[mode], table, file, "control")
+    control = from_table(CONTROL_MODES[mode], table, file, "control")
+    if mode == "heading":
+        _check_reference(control.reference, file)
+    return control
 
 
 def _full_initial(model: str, actuators: str, initial: dict[str, float]) -> dict[str, float]:

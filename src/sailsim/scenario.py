@@ -11,12 +11,15 @@ from dataclasses import dataclass, field
 
 from .params import Boat, Current, Environment, Wind, param
 
-__all__ = ["OpenLoop", "Solver", "Actuators", "Scenario", "MODELS", "FORCE_MODES", "SOLVER_METHODS"]
+__all__ = ["OpenLoop", "HeadingReference", "HeadingControl", "Solver", "Actuators", "Scenario", "MODELS",
+           "FORCE_MODES", "SOLVER_METHODS"]
 
 MODELS = ("3dof", "4dof", "6dof")
 FORCE_MODES = ("exact", "simplified")
 SOLVER_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 ACTUATOR_KINDS = ("ideal", "servo")
+SAIL_RULES = ("optimal",)
+SAMPLING_MODES = ("continuous",)
 
 
 @dataclass(frozen=True)
@@ -26,6 +29,36 @@ class OpenLoop:
     mode: str = param("open_loop", unit="-", check="any", doc='"open_loop"')
     delta_s: float = param(0.0, unit="rad", check="any", doc="sail angle delta_s, held")
     delta_r: float = param(0.0, unit="rad", check="any", doc="rudder angle delta_r, held")
+
+
+@dataclass(frozen=True)
+class HeadingReference:
+    """``[control.reference]``: ``psi_r(t) = headings[i] + rate * max(t - ramp_start, 0)``.
+
+    ``i`` is the last index with ``times[i] <= t`` (``headings[0]`` also before ``times[0]``): steps held
+    from each time on, plus an optional ramp of ``rate`` from ``ramp_start`` on (a pure ramp: one heading
+    and a rate).  ``times`` strictly increasing, as many as ``headings`` (checked by :mod:`sailsim.io`).
+    """
+
+    times: tuple[float, ...] = param(unit="s", check="nonnegative", doc="times the headings start", required=True)
+    headings: tuple[float, ...] = param(unit="rad", check="any", doc="reference headings psi_r, held from each time on", required=True)
+    rate: float = param(0.0, unit="rad/s", check="any", doc="ramp rate added to the steps from ramp_start on")
+    ramp_start: float = param(0.0, unit="s", check="nonnegative", doc="time the ramp starts")
+
+
+@dataclass(frozen=True, kw_only=True)
+class HeadingControl:
+    """``[control] mode = "heading"``: the backstepping heading controller (19)-(22) of section 4.1,
+    the rudder allocation through ``asin(sat_1(.))`` and a sail rule.  Defaults: the paper's gains."""
+
+    mode: str = param("heading", unit="-", check="any", doc='"heading"')
+    k1: float = param(4.0, unit="1/s", check="positive", doc="k1: omega_3d = -k1 sin(psi - psi_r) + psi_r_dot")
+    k2: float = param(1.4, unit="1/s^2", check="positive", doc="k2: heading error gain of (22)")
+    k3: float = param(2.5, unit="1/s", check="positive", doc="k3: yaw-rate error gain of (22)")
+    k4: float = param(0.2, unit="1/s", check="nonnegative", doc="k4: gain of the disturbance estimate (21); 0 turns it off")
+    sail: str | float = param("optimal", unit="rad", check="any", doc='"optimal" (section 4.2) or a fixed sail angle delta_s')
+    sampling: str | float = param("continuous", unit="Hz", check="positive", doc='"continuous" or a sample rate (zero-order hold)')
+    reference: HeadingReference = param(unit="-", doc="[control.reference] table", required=True)
 
 
 @dataclass(frozen=True)
@@ -71,6 +104,6 @@ class Scenario:
     wind: Wind = field(default_factory=Wind, metadata={"unit": "-", "check": "any", "doc": "[wind]", "required": False})
     current: Current = field(default_factory=Current, metadata={"unit": "-", "check": "any", "doc": "[current]", "required": False})
     initial: dict[str, float] = field(default_factory=dict, metadata={"unit": "SI", "check": "any", "doc": "[initial] state by column name; missing ones are zero", "required": False})
-    control: OpenLoop = field(default_factory=OpenLoop, metadata={"unit": "-", "check": "any", "doc": "[control]", "required": False})
+    control: OpenLoop | HeadingControl = field(default_factory=OpenLoop, metadata={"unit": "-", "check": "any", "doc": "[control]", "required": False})
     actuators: Actuators = field(default_factory=Actuators, metadata={"unit": "-", "check": "any", "doc": "[actuators]", "required": False})
     solver: Solver = field(default_factory=Solver, metadata={"unit": "-", "check": "any", "doc": "[solver]", "required": False})

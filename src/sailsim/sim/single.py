@@ -118,6 +118,9 @@ def simulate(scenario) -> Result:
         while next_out < len(times) and times[next_out] <= t_start + 1e-12:
             record(times[next_out], y)
             next_out += 1
+        # a row at t_end (but the last) is left to the next segment: after a sample's update, as the hold
+        # is right-continuous (row 0 too)
+        horizon = t_end + 1e-12 if t_end == edges[-1] else t_end - 1e-12
         solver = solver_class(fun, t_start, y, t_end, max_step=scenario.solver.max_step,
                               rtol=scenario.solver.rtol, atol=scenario.solver.atol)
         while solver.status == "running":
@@ -128,9 +131,9 @@ def simulate(scenario) -> Result:
             if not np.all(np.isfinite(solver.y)):
                 success, message = False, f"the state became non-finite at t = {solver.t:.6g} s"
                 break
-            if next_out < len(times) and times[next_out] <= solver.t + 1e-12:
+            if next_out < len(times) and times[next_out] <= min(solver.t + 1e-12, horizon):
                 dense = solver.dense_output()
-                while next_out < len(times) and times[next_out] <= solver.t + 1e-12:
+                while next_out < len(times) and times[next_out] <= min(solver.t + 1e-12, horizon):
                     record(times[next_out], dense(times[next_out]))
                     next_out += 1
         if not success:

@@ -1,0 +1,36 @@
+"""Heading references ``psi_r(t)`` with the derivatives the backstepping law (19)-(22) needs.
+
+A reference (:class:`sailsim.scenario.HeadingReference`) is piecewise constant with an optional ramp:
+
+    psi_r(t) = headings[i] + rate * max(t - ramp_start, 0),   i the last index with times[i] <= t
+
+(``headings[0]`` also before ``times[0]``), so ``psi_r_dot = rate`` from ``ramp_start`` on (0 before)
+and ``psi_r_ddot = 0``.  The steps and the ramp's start are jumps of the commands: they are the
+controller's breakpoints, where the integrator stops.  Headings in rad, times in s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..physics.frames import namespace
+
+__all__ = ["heading_reference", "reference_breakpoints"]
+
+
+def heading_reference(reference, t):
+    """``(psi_r, psi_r_dot, psi_r_ddot)`` at time ``t`` (s; a float or an array ``(...)``): rad, rad/s, rad/s^2."""
+    xp = namespace(t)
+    t = xp.asarray(t, dtype=xp.float64)
+    times = xp.asarray(reference.times, dtype=xp.float64)
+    headings = xp.asarray(reference.headings, dtype=xp.float64)
+    index = xp.clip(xp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 1)
+    ramping = t >= reference.ramp_start
+    psi_r = xp.take(headings, index) + reference.rate * xp.where(ramping, t - reference.ramp_start, 0.0)
+    return psi_r, xp.where(ramping, reference.rate, 0.0), xp.zeros_like(t)
+
+
+def reference_breakpoints(reference, t_final: float) -> np.ndarray:
+    """The instants in ``(0, t_final)`` where ``psi_r`` or ``psi_r_dot`` jumps (s)."""
+    jumps = list(reference.times[1:]) + ([reference.ramp_start] if reference.rate != 0.0 else [])
+    return np.array([t for t in jumps if 0.0 < t < t_final])
