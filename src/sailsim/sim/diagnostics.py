@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.frames import to_body, to_inertial, wrap_angle
+from ..physics.frames import namespace, to_body, to_inertial, wrap_angle
 
 __all__ = ["diagnostics"]
 
@@ -17,19 +17,20 @@ def diagnostics(model, states, wind, current) -> dict[str, np.ndarray]:
     - ``aws``, ``awa``: apparent wind (the opposite of the paper's apparent velocity) at G: speed (m/s)
       and the angle it comes from, from the bow, positive to port (rad);
     - ``tws``, ``twa``: true wind speed (m/s) and angle it comes from, from the bow (rad).
-    ``wind`` and ``current`` are inertial ``(n, 3)`` or ``(3,)`` (m/s).
+    ``wind`` and ``current`` are inertial ``(n, 3)`` or ``(3,)`` (m/s).  Any array namespace.
     """
+    xp = namespace(states)
     kin = model.kinematics(states)
     ground = to_inertial(kin.R, kin.v)
-    through_water = kin.v - to_body(kin.R, np.broadcast_to(current, ground.shape))
-    apparent_wind = to_body(kin.R, np.broadcast_to(wind, ground.shape)) - kin.v
-    wind = np.broadcast_to(wind, ground.shape)
+    through_water = kin.v - to_body(kin.R, xp.broadcast_to(current, ground.shape))
+    apparent_wind = to_body(kin.R, xp.broadcast_to(wind, ground.shape)) - kin.v
+    wind = xp.broadcast_to(wind, ground.shape)
     psi = states[:, model.state_names.index("psi")]
     return {
-        "speed": np.hypot(ground[:, 0], ground[:, 1]),
-        "leeway": np.arctan2(through_water[:, 1], through_water[:, 0]),
-        "aws": np.hypot(apparent_wind[:, 0], apparent_wind[:, 1]),
-        "awa": np.arctan2(-apparent_wind[:, 1], -apparent_wind[:, 0]),
-        "tws": np.hypot(wind[:, 0], wind[:, 1]),
-        "twa": wrap_angle(np.arctan2(-wind[:, 1], -wind[:, 0]) - psi),
+        "speed": xp.hypot(ground[:, 0], ground[:, 1]),
+        "leeway": xp.atan2(through_water[:, 1], through_water[:, 0]),
+        "aws": xp.hypot(apparent_wind[:, 0], apparent_wind[:, 1]),
+        "awa": xp.atan2(-apparent_wind[:, 1], -apparent_wind[:, 0]),
+        "tws": xp.hypot(wind[:, 0], wind[:, 1]),
+        "twa": wrap_angle(xp.atan2(-wind[:, 1], -wind[:, 0]) - psi),
     }
