@@ -34,6 +34,7 @@ import numpy as np
 from ..models import Inputs, Model, get_model
 from ..models.actuators import saturate, servo_rate
 from ..params import Boat, Environment
+from ..physics.frames import namespace
 from .diagnostics import diagnostics
 from .result import Result
 
@@ -211,6 +212,102 @@ def _multiple(value: float, dt: float, name: str) -> int:
     return count
 
 
+class _Engine:
+    """The checked options of one batched run and its pure, namespace-generic pieces, shared by the
+    NumPy loop of :func:`simulate_batch` and the compiled loop of :mod:`sailsim.sim.jax_backend`."""
+
+    def __init__(self, model, boat, state0, *, t_final, dt, method, environment, wind, current, delta_s,
+                 delta_r, controller, control_period, actuators, exact, record_every, mean_window, mean_columns):
+        self.model = get_model(model) if isinstance(model, str) else model
+        self.n = n = len(self.model.state_names)
+        self.servo = actuators is not None and actuators.kind == "servo"
+        shape = np.shape(state0)
+        if len(shape) != 2 or shape[1] not in ((n, n + 2) if self.servo else (n,)):
+            raise ValueError(f"state0 must be (N, {n}) for the {self.model.name} model"
+                             f"{f' (or (N, {n + 2}) with the servo angles)' if self.servo else ''}, got shape {shape}")
+        if method not in METHODS:
+            raise ValueError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+        self.count, self.dt, self.method = shape[0], dt, method
+        self.n_steps = _multiple(t_final, dt, "t_final")
+        self.every = _multiple(control_period if control_period is not None else dt, dt, "control_period")
+        self.mean_columns = tuple(mean_columns)
+        self.n_mean = _multiple(mean_window, dt, "mean_window") if self.mean_columns else 0
+        if self.n_mean > self.n_steps:
+            raise ValueError(f"mean_window = {mean_window!r} s is longer than t_final = {t_final!r} s")
+        self.record_every = record_every
+        self.n_rows = self.n_steps // record_every + 1 if record_every else 0
+        self.boat, self.environment, self.actuators, self.exact = boat, environment, actuators, exact
+        self.wind, self.current = np.asarray(wind, dtype=float), np.asarray(current, dtype=float)
+        if controller is None:
+            controller = _OpenLoop(delta_s, delta_r)
+        elif not hasattr(controller, "step"):
+            controller = _Callable(controller)
+        self.controller = controller
+
+    def commands(self, memory, t, plant):
+        """Sample the controller: ``(memory, delta_s, delta_r)``, angles ``(N,)`` clipped to the limits."""
+        xp = namespace(plant)
+        memory, cmd_s, cmd_r = self.controller.step(memory, t, plant, self.every * self.dt)
+        limits = self.boat.limits
+        return (memory, xp.broadcast_to(xp.asarray(saturate(cmd_s, limits.delta_s_max), dtype=xp.float64), (self.count,)),
+                xp.broadcast_to(xp.asarray(saturate(cmd_r, limits.delta_r_max), dtype=xp.float64), (self.count,)))
+
+    def start(self, state0):
+        """``(y, memory, delta_s, delta_r)`` at ``t = 0``; servo angles start at the commands if not given."""
+        xp = namespace(state0)
+        plant = state0[:, :self.n]
+        memory, cmd_s, cmd_r = self.commands(self.controller.initial(plant), 0.0, plant)
+        if self.servo and state0.shape[1] == self.n:
+            state0 = xp.concat([state0, cmd_s[:, None], cmd_r[:, None]], axis=1)
+        return state0, memory, cmd_s, cmd_r
+
+    def angles(self, y, cmd_s, cmd_r):
+        """Actual sail and rudder angles ``(N,)`` (rad): the servo states or the held commands."""
+        return (y[:, self.n], y[:, self.n + 1]) if self.servo else (cmd_s, cmd_r)
+
+    def derivative(self, y, cmd_s, cmd_r):
+        """``y_dot`` of the integrated state ``(N, n)`` (``(N, n + 2)`` with servos)."""
+        n, act, boat = self.n, self.actuators, self.boat
+        if not self.servo:
+            return self.model.rhs(y, Inputs(cmd_s, cmd_r), boat, self.environment, self.wind, self.current,
+                                  self.exact)
+        xp = namespace(y)
+        rate_s = servo_rate(y[:, n], cmd_s, act.sail_time_constant, act.sail_rate_max)
+        rate_r = servo_rate(y[:, n + 1], cmd_r, act.rudder_time_constant, act.rudder_rate_max)
+        plant_dot = self.model.rhs(y[:, :n], Inputs(y[:, n], y[:, n + 1], rate_s, rate_r), boat,
+                                   self.environment, self.wind, self.current, self.exact)
+        return xp.concat([plant_dot, rate_s[:, None], rate_r[:, None]], axis=1)
+
+    def advance(self, y, failed, t_failed, cmd_s, cmd_r, t_new):
+        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state."""
+        xp = namespace(y)
+        new = rk_step(lambda z: self.derivative(z, cmd_s, cmd_r), y, self.dt, self.method)
+        bad = ~xp.all(xp.isfinite(new), axis=1) & ~failed
+        failed = failed | bad
+        return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
+
+    def row(self, y, cmd_s, cmd_r):
+        """A history row ``(N, n + 2)``: plant states, then the actual angles."""
+        xp = namespace(y)
+        return xp.concat([y[:, :self.n], xp.stack(self.angles(y, cmd_s, cmd_r), axis=1)], axis=1)
+
+    def summands(self, y, cmd_s, cmd_r):
+        """The values of ``mean_columns`` at one step end, a tuple of ``(N,)``."""
+        names, plant = self.model.state_names, y[:, :self.n]
+        extra = diagnostics(self.model, plant, self.wind, self.current) if set(self.mean_columns) - set(names) else {}
+        extra["delta_s"], extra["delta_r"] = self.angles(y, cmd_s, cmd_r)
+        return tuple(plant[:, names.index(c)] if c in names else extra[c] for c in self.mean_columns)
+
+    def result(self, history, final, final_angles, sums, failed, t_failed) -> BatchResult:
+        """The :class:`BatchResult` from the loop's NumPy arrays."""
+        n = self.n
+        means = {c: np.where(failed, math.nan, total / max(self.n_mean, 1)) for c, total in zip(self.mean_columns, sums)}
+        return BatchResult(model=self.model, t=self.dt * (self.record_every or 1) * np.arange(self.n_rows),
+                           states=history[:, :, :n], delta_s=history[:, :, n], delta_r=history[:, :, n + 1],
+                           final=final[:, :n], final_delta_s=final_angles[0], final_delta_r=final_angles[1],
+                           means=means, success=~failed, t_failed=t_failed, wind=self.wind, current=self.current)
+
+
 def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.05, method: str = "rk4",
                    environment: Environment = Environment(), wind=(0.0, 0.0, 0.0), current=(0.0, 0.0, 0.0),
                    delta_s=0.0, delta_r=0.0, controller=None, control_period: float | None = None,
@@ -236,88 +333,25 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
       names, ``delta_s``, ``delta_r`` or the diagnostics ``speed``, ``leeway``, ``aws``, ``awa``,
       ``tws``, ``twa``) over the values at the last ``mean_window / dt`` step ends, ``t_final`` included.
     """
-    model = get_model(model) if isinstance(model, str) else model
-    n = len(model.state_names)
-    servo = actuators is not None and actuators.kind == "servo"
-    y = np.array(state0, dtype=float)
-    if y.ndim != 2 or y.shape[1] not in ((n, n + 2) if servo else (n,)):
-        raise ValueError(f"state0 must be (N, {n}) for the {model.name} model"
-                         f"{f' (or (N, {n + 2}) with the servo angles)' if servo else ''}, got shape {y.shape}")
-    count = y.shape[0]
-    if method not in METHODS:
-        raise ValueError(f"method {method!r}: expected one of {', '.join(METHODS)}")
-    n_steps = _multiple(t_final, dt, "t_final")
-    every = _multiple(control_period if control_period is not None else dt, dt, "control_period")
-    n_mean = _multiple(mean_window, dt, "mean_window") if mean_columns else 0
-    if n_mean > n_steps:
-        raise ValueError(f"mean_window = {mean_window!r} s is longer than t_final = {t_final!r} s")
-    wind, current = np.asarray(wind, dtype=float), np.asarray(current, dtype=float)
-    limits = boat.limits
-
-    if controller is None:
-        controller = _OpenLoop(delta_s, delta_r)
-    elif not hasattr(controller, "step"):
-        controller = _Callable(controller)
-    period = every * dt
-
-    def commands(memory, t, plant):
-        memory, cmd_s, cmd_r = controller.step(memory, t, plant, period)
-        return (memory, np.broadcast_to(saturate(cmd_s, limits.delta_s_max), (count,)),
-                np.broadcast_to(saturate(cmd_r, limits.delta_r_max), (count,)))
-
-    memory, cmd_s, cmd_r = commands(controller.initial(y[:, :n]), 0.0, y[:, :n])
-    if servo and y.shape[1] == n:
-        y = np.concatenate([y, cmd_s[:, None], cmd_r[:, None]], axis=1)
-
-    def angles(y):
-        return (y[:, n], y[:, n + 1]) if servo else (cmd_s, cmd_r)
-
-    def f(y):
-        if not servo:
-            return model.rhs(y, Inputs(cmd_s, cmd_r), boat, environment, wind, current, exact)
-        rate_s = servo_rate(y[:, n], cmd_s, actuators.sail_time_constant, actuators.sail_rate_max)
-        rate_r = servo_rate(y[:, n + 1], cmd_r, actuators.rudder_time_constant, actuators.rudder_rate_max)
-        plant_dot = model.rhs(y[:, :n], Inputs(y[:, n], y[:, n + 1], rate_s, rate_r), boat, environment,
-                              wind, current, exact)
-        return np.concatenate([plant_dot, rate_s[:, None], rate_r[:, None]], axis=1)
-
-    n_rows = n_steps // record_every + 1 if record_every else 0
-    history = np.empty((n_rows, count, n + 2))
-    sums = {name: np.zeros(count) for name in mean_columns}
-    failed = np.zeros(count, dtype=bool)
-    t_failed = np.full(count, math.nan)
-
-    def record(row, y):
-        history[row, :, :n] = y[:, :n]
-        history[row, :, n], history[row, :, n + 1] = angles(y)
-
-    def accumulate(y):
-        plant = y[:, :n]
-        extra = diagnostics(model, plant, wind, current) if set(mean_columns) - set(model.state_names) else {}
-        extra["delta_s"], extra["delta_r"] = angles(y)
-        for name in mean_columns:
-            sums[name] += plant[:, model.state_names.index(name)] if name in model.state_names else extra[name]
-
-    if n_rows:
-        record(0, y)
+    engine = _Engine(model, boat, state0, t_final=t_final, dt=dt, method=method, environment=environment,
+                     wind=wind, current=current, delta_s=delta_s, delta_r=delta_r, controller=controller,
+                     control_period=control_period, actuators=actuators, exact=exact, record_every=record_every,
+                     mean_window=mean_window, mean_columns=mean_columns)
+    count, n_steps, every = engine.count, engine.n_steps, engine.every
+    y, memory, cmd_s, cmd_r = engine.start(np.array(state0, dtype=float))
+    history = np.empty((engine.n_rows, count, engine.n + 2))
+    sums = [np.zeros(count) for _ in engine.mean_columns]
+    failed, t_failed = np.zeros(count, dtype=bool), np.full(count, math.nan)
+    if engine.n_rows:
+        history[0] = engine.row(y, cmd_s, cmd_r)
     with np.errstate(all="ignore"):
         for step in range(1, n_steps + 1):
-            new = rk_step(f, y, dt, method)
-            bad = ~np.isfinite(new).all(axis=1) & ~failed
-            t_failed[bad] = step * dt
-            failed |= bad
-            y = np.where(failed[:, None], y, new)
+            y, failed, t_failed = engine.advance(y, failed, t_failed, cmd_s, cmd_r, step * dt)
             if step % every == 0 and step < n_steps:
-                memory, cmd_s, cmd_r = commands(memory, step * dt, y[:, :n])
+                memory, cmd_s, cmd_r = engine.commands(memory, step * dt, y[:, :engine.n])
             if record_every and step % record_every == 0:
-                record(step // record_every, y)
-            if step > n_steps - n_mean:
-                accumulate(y)
-
-    final_s, final_r = angles(y)
-    means = {name: np.where(failed, math.nan, total / max(n_mean, 1)) for name, total in sums.items()}
-    return BatchResult(model=model, t=dt * record_every * np.arange(n_rows) if n_rows else np.zeros(0),
-                       states=history[:, :, :n], delta_s=history[:, :, n], delta_r=history[:, :, n + 1],
-                       final=y[:, :n].copy(), final_delta_s=np.array(final_s, dtype=float),
-                       final_delta_r=np.array(final_r, dtype=float), means=means, success=~failed,
-                       t_failed=t_failed, wind=wind, current=current)
+                history[step // record_every] = engine.row(y, cmd_s, cmd_r)
+            if step > n_steps - engine.n_mean:
+                sums = [total + value for total, value in zip(sums, engine.summands(y, cmd_s, cmd_r))]
+    final_angles = tuple(np.array(a, dtype=float) for a in engine.angles(y, cmd_s, cmd_r))
+    return engine.result(history, y, final_angles, sums, failed, t_failed)

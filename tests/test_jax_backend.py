@@ -1,0 +1,50 @@
+"""The JAX path gives the NumPy engine's numbers; without JAX it says which extra to install."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from sailsim.physics.frames import namespace, wind_velocity
+from sailsim.presets import DEFAULT_BOAT
+from sailsim.scenario import Actuators
+from sailsim.sim.batch import broadcast_boat, simulate_batch
+from sailsim.sim.jax_backend import simulate_batch_jax
+
+
+def test_jax_and_numpy_paths_agree():
+    """4-DOF, per-boat boats, wind and angles, servos, a sampled controller written against the array
+    namespace, a failing boat, history and means: the same numbers to 1e-9."""
+    pytest.importorskip("jax")
+
+    def controller(t, state):
+        xp = namespace(state)
+        return 0.7 + 0.0 * state[:, 0], xp.where(t >= 4.0, 0.05, -0.05) - 0.1 * state[:, 5]
+
+    rng = np.random.default_rng(11)
+    state0 = np.zeros((4, 8))
+    state0[:, 3] = rng.uniform(0.2, 1.0, 4)
+    state0[3, 3] = 1e200
+    options = dict(t_final=10.0, dt=0.05, wind=wind_velocity(rng.uniform(3, 8, 4), rng.uniform(-3, 3, 4)),
+                   current=(0.1, 0.0, 0.0), controller=controller, control_period=0.5,
+                   actuators=Actuators(kind="servo"), record_every=20, mean_window=2.0,
+                   mean_columns=("u", "phi", "speed", "delta_r"))
+    boat = broadcast_boat(DEFAULT_BOAT, {"sail.area": [0.4, 0.59, 0.8, 0.59], "hull.m22": [20.0, 26.4, 30.0, 26.4],
+                                         "hull.resistance_linear": rng.uniform(0.1, 3.0, (4, 3))})
+    reference = simulate_batch("4dof", boat, state0, **options)
+    compiled = simulate_batch_jax("4dof", boat, state0, **options)
+    assert compiled.success.tolist() == reference.success.tolist() == [True, True, True, False]
+    np.testing.assert_allclose(compiled.t_failed, reference.t_failed)
+    for name in ("states", "delta_s", "delta_r", "final", "final_delta_s", "final_delta_r"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(reference, name), rtol=1e-9, atol=1e-12,
+                                   err_msg=name)
+    for name, value in reference.means.items():
+        np.testing.assert_allclose(compiled.means[name], value, rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+def test_without_jax_the_error_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "jax", None)  # import jax now raises ImportError
+    with pytest.raises(ImportError, match=r"pip install 'sailsim\[jax\]'"):
+        simulate_batch_jax("3dof", DEFAULT_BOAT, np.zeros((1, 6)), t_final=1.0)
