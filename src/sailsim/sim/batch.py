@@ -20,6 +20,7 @@ is marked failed and frozen at its last finite state; the others go on.
 
 Memory: the engine keeps a few ``(N, n)`` arrays; the history ``(n_rows, N, n)`` is stored only when
 ``record_every`` asks for it.  Summaries (final state, means over a final window) are always there.
+:func:`sailsim.sim.jax_backend.simulate_batch_jax` runs the same engine compiled with JAX.
 """
 
 from __future__ import annotations
@@ -92,6 +93,7 @@ class BatchResult:
     - ``state_names``: the model's plant states, the columns of ``final`` and ``states``;
     - ``t`` ``(n_rows,)``, ``states`` ``(n_rows, N, n)``, ``delta_s``/``delta_r`` ``(n_rows, N)``: every
       ``record_every``-th step (``t = 0`` included), empty (zero rows) when no history was asked for;
+      the angles of a row are those applied from its time on (at ``t_final``: the last ones held);
     - ``final`` ``(N, n)``: state at ``t_final`` (a failed boat: its last finite state);
       ``final_delta_s``/``final_delta_r`` ``(N,)``: the angles then;
     - ``means``: column name -> ``(N,)``, each the mean over the final window (NaN for failed boats);
