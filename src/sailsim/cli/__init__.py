@@ -11,12 +11,12 @@ import argparse
 import sys
 
 from ..io import InputError
-from . import simulate
+from . import polar, reproduce, simulate, step_response
 
 __all__ = ["main"]
 
 #: The subcommand modules, in the order ``sailsim --help`` lists them.
-COMMANDS = [simulate]
+COMMANDS = [simulate, step_response, polar, reproduce]
 
 
 class UsageError(Exception):

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..io import load_scenario, scenario_to_toml
+from ..plot import plot_track
 from ..sim import simulate
 
 
@@ -16,6 +17,7 @@ def add_parser(subparsers) -> None:
                     "resolved scenario that reproduces the run.")
     parser.add_argument("scenario", help="scenario file (TOML)")
     parser.add_argument("--out", default="out", help="output directory (default: out)")
+    parser.add_argument("--plot", action="store_true", help="also draw the track, DIR/track.png")
     parser.set_defaults(run=run)
 
 
@@ -26,6 +28,8 @@ def run(args) -> int:
     (out / "scenario.toml").write_text(scenario_to_toml(scenario))
     result = simulate(scenario)
     result.to_csv(out / "trajectory.csv")
+    if args.plot and len(result):
+        print(f"wrote {plot_track(result, out / 'track.png')}")
     if not result.success:
         print(f"sailsim: {args.scenario}: run failed: {result.message}; "
               f"wrote the {len(result)} rows computed before it to {out / 'trajectory.csv'}", file=sys.stderr)

@@ -1,0 +1,1 @@
+"""The paper's experiments and other analyses built on simulation: speed polars, the heading step response."""

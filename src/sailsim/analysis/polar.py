@@ -1,0 +1,238 @@
+"""The speed polar by simulation, the paper's method (section 5, Fig. 3), and its files.
+
+For each true wind speed ``tws`` and true wind angle ``twa`` of a grid, and each sail angle of a grid,
+one run of :func:`sailsim.sim.simulate`: the wind blows from North (``direction = 0``), the boat starts
+on the heading ``psi_r = -twa`` (so that the wind comes ``twa`` off the bow, positive from port) at
+``initial_speed``, and the heading controller of section 4.1 with ``k4 = 0`` (the paper's setting, no
+disturbance estimate) holds ``psi_r`` with the sail held at the grid's angle, set on the leeward side
+(``delta_s = sign(twa) |delta_s|``, positive for ``twa >= 0``).  Each run is judged on its last two
+windows of ``window`` seconds:
+
+- its **speed** is the mean speed over ground in the last window (no current: the speed through the water);
+- it is **steady** when the means of the last two windows differ by at most
+  ``steady_tol * speed + speed_tol``;
+- it **holds the heading** when ``|psi - psi_r| <= heading_tol`` all through the last window;
+- it is **valid** when it succeeded, is steady, holds the heading and moves ahead (mean surge ``u > 0``).
+
+The polar at ``(tws, twa)`` is the envelope over sail angles: the valid run of largest speed; where no
+run is valid (head to wind: the sail gives no forward force, the boat stops, falls off or drifts back)
+the speed is 0 and the angles NaN (``sailable = 0``).  With ``sail = "optimal"`` each ``(tws, twa)`` has one
+run, sail trimmed by the rule of section 4.2: the optimal-sail polar.
+
+Files: ``polar.csv`` (one row per ``(tws, twa)``, SI units and rad), the runs' CSV, and the
+tab-separated table of sailing software (OpenCPN, qtVlm, Expedition): first cell ``TWA\\TWS``, wind
+speeds in knots across, true wind angles in degrees down, boat speeds in knots.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..params import Boat, Environment, Wind
+from ..physics.frames import wrap_angle
+from ..presets import complete_six_dof
+from ..scenario import HeadingControl, HeadingReference, Scenario
+from ..sim import simulate
+
+__all__ = ["KNOT", "PolarOptions", "Polar", "speed_polar", "key_figures", "write_columns", "write_table",
+           "read_table"]
+
+#: One knot in m/s (display boundary only).
+KNOT = 1852.0 / 3600.0
+
+#: Columns of a polar, one row per ``(tws, twa)``.
+POLAR_COLUMNS = ("tws", "twa", "speed", "delta_s", "leeway", "delta_r", "heading_error", "sailable")
+#: Columns of the runs, one row per ``(tws, twa, delta_s)``.
+CASE_COLUMNS = ("tws", "twa", "sail", "speed", "delta_s", "leeway", "delta_r", "u", "heading_error",
+                "change", "steady", "held", "valid")
+
+
+@dataclass(frozen=True)
+class PolarOptions:
+    """How each run is made and judged; SI units and rad.
+
+    ``t_final`` (s) each run; ``window`` (s) the averaging window (default: the last quarter);
+    ``steady_tol`` (1) and ``speed_tol`` (m/s) the steadiness test; ``heading_tol`` (rad) the largest
+    heading error that counts as held; ``initial_speed`` (m/s) the surge at the start; ``output_dt``
+    (s) the sampling of each run; ``workers`` the processes (None: one per CPU; 1: none).
+    """
+
+    t_final: float = 30.0
+    window: float = 7.5
+    steady_tol: float = 0.02
+    speed_tol: float = 0.01
+    heading_tol: float = math.radians(10.0)
+    initial_speed: float = 0.5
+    output_dt: float = 0.5
+    environment: Environment = field(default_factory=Environment)
+    forces: str = "exact"
+    workers: int | None = None
+
+
+@dataclass(frozen=True)
+class Polar:
+    """A speed polar: ``columns`` (each ``(n_rows,)``, one row per ``(tws, twa)``, rows by ``tws`` then
+    ``twa``) and, when made by simulation, ``cases`` (one row per run).  SI units and rad:
+    ``tws, speed`` m/s; ``twa, delta_s, leeway, delta_r, heading_error`` rad; ``sailable`` 0 or 1.
+    ``cases`` adds ``sail`` (the grid's angle, or NaN for the optimal rule), ``u`` (m/s), ``change``
+    (m/s, between the last two windows) and the flags ``steady, held, valid``."""
+
+    columns: dict[str, np.ndarray]
+    cases: dict[str, np.ndarray] | None = None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.columns["twa"])
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(tws (m), twa (n), speed (n, m))``: the polar as a table (m/s, rad, m/s)."""
+        tws, twa = np.unique(self["tws"]), np.unique(self["twa"])
+        speed = np.full((len(twa), len(tws)), np.nan)
+        speed[np.searchsorted(twa, self["twa"]), np.searchsorted(tws, self["tws"])] = self["speed"]
+        return tws, twa, speed
+
+    def to_csv(self, path) -> Path:
+        """Write ``polar.csv``: the columns, SI units and rad."""
+        return write_columns(path, self.columns)
+
+
+def _run(boat: Boat, model: str, options: PolarOptions, tws: float, twa: float, sail) -> dict[str, float]:
+    """One run of the polar (see the module docstring): its figures, a row of ``CASE_COLUMNS``."""
+    psi_r = -twa
+    delta_s = sail if sail == "optimal" else float(sail) if twa >= 0.0 else -float(sail)
+    scenario = Scenario(
+        boat=boat, model=model, t_final=options.t_final, output_dt=options.output_dt, forces=options.forces,
+        environment=options.environment, wind=Wind(speed=tws, direction=0.0),
+        initial={"psi": psi_r, "u": options.initial_speed},
+        control=HeadingControl(k4=0.0, sail=delta_s, reference=HeadingReference(times=(0.0,), headings=(psi_r,))))
+    result = simulate(scenario)
+    row = {"tws": tws, "twa": twa, "sail": math.nan if sail == "optimal" else float(sail)}
+    if not result.success:
+        return row | {name: math.nan for name in CASE_COLUMNS[3:-3]} | {"steady": 0.0, "held": 0.0, "valid": 0.0}
+    t_end, w = options.t_final, options.window
+    last = result.t > t_end - w - 1e-9
+    before = (result.t > t_end - 2 * w - 1e-9) & ~last
+    speed = float(np.mean(result["speed"][last]))
+    change = abs(speed - float(np.mean(result["speed"][before])))
+    error = float(np.max(np.abs(wrap_angle(result["psi"][last] - psi_r))))
+    steady = change <= options.steady_tol * speed + options.speed_tol
+    held = error <= options.heading_tol
+    u = float(np.mean(result["u"][last]))
+    mean = {name: float(np.mean(result[name][last])) for name in ("delta_s", "leeway", "delta_r")}
+    return row | mean | {"speed": speed, "u": u, "heading_error": error, "change": change,
+                         "steady": float(steady), "held": float(held), "valid": float(steady and held and u > 0.0)}
+
+
+def _run_packed(task) -> dict[str, float]:
+    return _run(*task)
+
+
+def speed_polar(boat: Boat, tws, twa, sail, model: str = "3dof", options: PolarOptions = PolarOptions(),
+                progress: Callable[[int, int], None] | None = None) -> Polar:
+    """The speed polar of ``boat`` by simulation (module docstring).
+
+    ``tws``: true wind speeds (m/s, ``(m,)``); ``twa``: true wind angles (rad, ``(n,)``, from the bow,
+    positive from port); ``sail``: sail-angle magnitudes ``|delta_s|`` (rad, ``(k,)``), or ``"optimal"``
+    for the sail rule of section 4.2; ``model``: ``"3dof"``, ``"4dof"`` or ``"6dof"``.  ``progress(done,
+    total)`` is called as runs finish.  Runs are spread over ``options.workers`` processes.
+    """
+    tws = [float(x) for x in np.atleast_1d(tws)]
+    twa = [float(x) for x in np.atleast_1d(twa)]
+    sails = ["optimal"] if isinstance(sail, str) and sail == "optimal" else [float(x) for x in np.atleast_1d(sail)]
+    boat = complete_six_dof(boat, options.environment)
+    tasks = [(boat, model, options, s, a, d) for s in tws for a in twa for d in sails]
+    workers = min(options.workers or os.cpu_count() or 1, len(tasks))
+    rows = []
+    if workers > 1:
+        # not fork: the caller may hold threads (JAX, BLAS) that a forked child would deadlock on
+        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method)) as pool:
+            for row in pool.map(_run_packed, tasks, chunksize=max(1, len(tasks) // (8 * workers))):
+                rows.append(row)
+                if progress:
+                    progress(len(rows), len(tasks))
+    else:
+        for task in tasks:
+            rows.append(_run_packed(task))
+            if progress:
+                progress(len(rows), len(tasks))
+    cases = {name: np.array([row[name] for row in rows]) for name in CASE_COLUMNS}
+    return Polar(columns=_envelope(cases, len(sails)), cases=cases)
+
+
+def _envelope(cases: dict[str, np.ndarray], per_point: int) -> dict[str, np.ndarray]:
+    """Per ``(tws, twa)`` (``per_point`` consecutive runs each), the valid run of largest speed."""
+    valid = cases["valid"].reshape(-1, per_point) > 0
+    speed = np.where(valid, cases["speed"].reshape(-1, per_point), -np.inf)
+    best = np.argmax(speed, axis=1)
+    sailable = valid.any(axis=1)
+    rows = np.arange(len(best)) * per_point + best
+    columns = {"tws": cases["tws"][rows], "twa": cases["twa"][rows]}
+    for name in ("speed", "delta_s", "leeway", "delta_r", "heading_error"):
+        columns[name] = np.where(sailable, cases[name][rows], 0.0 if name == "speed" else np.nan)
+    columns["sailable"] = sailable.astype(float)
+    return columns
+
+
+def key_figures(polar: Polar) -> list[dict[str, float]]:
+    """Per wind speed: ``tws`` (m/s), ``best_speed`` (m/s) and its ``best_twa`` (rad), and ``closest_twa``
+    (rad), the smallest ``|twa|`` of the grid with a positive speed (NaN where none)."""
+    figures = []
+    for tws in np.unique(polar["tws"]):
+        rows = polar["tws"] == tws
+        speed, twa = polar["speed"][rows], np.abs(polar["twa"][rows])
+        best = int(np.argmax(speed))
+        positive = twa[speed > 0.0]
+        figures.append({"tws": float(tws), "best_speed": float(speed[best]), "best_twa": float(twa[best]),
+                        "closest_twa": float(positive.min()) if positive.size else math.nan})
+    return figures
+
+
+def write_columns(path, columns: dict[str, np.ndarray]) -> Path:
+    """A CSV of named columns: a header row, then one row per index, floats by ``repr`` (exact)."""
+    path = Path(path)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(list(columns))
+        for row in zip(*columns.values()):
+            writer.writerow([repr(float(value)) for value in row])
+    return path
+
+
+def write_table(path, polar: Polar) -> Path:
+    """The sailing-software table (tab-separated, first cell ``TWA\\TWS``): wind speeds in knots (2
+    decimals) across, true wind angles in degrees (1 decimal) down, boat speeds in knots (2 decimals)."""
+    tws, twa, speed = polar.grid()
+    lines = ["\t".join(["TWA\\TWS", *(f"{s / KNOT:.2f}" for s in tws)])]
+    for angle, row in zip(twa, speed):
+        lines.append("\t".join([f"{math.degrees(angle):.1f}", *(f"{v / KNOT:.2f}" for v in row)]))
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_table(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read a sailing-software polar table (tabs, or ``;``/``,``/spaces; first cell ``TWA\\TWS`` or
+    ``twa/tws``): ``(tws_kn (m), twa_deg (n), speed_kn (n, m))``, in knots and degrees as written."""
+    rows = []
+    for line in Path(path).read_text().splitlines():
+        cells = line.replace(";", "\t").replace(",", "\t").split()
+        if cells:
+            rows.append(cells)
+    if not rows or rows[0][0].lower() not in ("twa\\tws", "twa/tws"):
+        raise ValueError(f"{path}: not a polar table (first cell {rows[0][0] if rows else ''!r}, "
+                         "expected 'TWA\\TWS' or 'twa/tws')")
+    tws = np.array([float(x) for x in rows[0][1:]])
+    body = np.array([[float(x) for x in row] for row in rows[1:]]).reshape(len(rows) - 1, len(tws) + 1)
+    return tws, body[:, 0], body[:, 1:]

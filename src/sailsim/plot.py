@@ -1,0 +1,136 @@
+"""Figures, drawn headless: each function draws one PNG file from a result and returns its path.
+
+matplotlib is imported inside the functions, and only its object-oriented, non-interactive API is used
+(:class:`matplotlib.figure.Figure` with the Agg canvas): no display is needed and no global backend or
+pyplot state is touched.  Values are SI and rad in the results; the figures show degrees where a reader
+expects them, and say so on the axes.
+
+- :func:`plot_track`: a run's path on a map (East right, North up), its heading drawn along it and the
+  true wind arrow;
+- :func:`plot_step_response`: heading and reference, speed, rudder and sail angles over time (Fig. 4);
+- :func:`plot_polar`: the speed polar on polar axes, bow up, wind angle clockwise (Fig. 3).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_track", "plot_step_response", "plot_polar"]
+
+
+def _figure(**kwargs):
+    from matplotlib.figure import Figure
+
+    return Figure(layout="constrained", **kwargs)
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def plot_track(result, path, arrows: int = 12) -> Path:
+    """The path of ``result`` (a :class:`sailsim.sim.Result`) with ``arrows`` heading arrows along it, start
+    and end marked, and the true wind as an arrow in the corner (its speed in the legend)."""
+    east, north = -result["y"], result["x"]
+    psi = result["psi"]
+    fig = _figure(figsize=(7, 6.5))
+    ax = fig.add_subplot()
+    ax.plot(east, north, color="tab:blue", lw=1.5, label="path of G")
+    every = slice(None, None, max(1, len(east) // arrows))
+    ax.quiver(east[every], north[every], -np.sin(psi[every]), np.cos(psi[every]), color="tab:orange",
+              angles="xy", pivot="tail", scale=14, width=0.006, label="heading (bow direction)")
+    ax.plot(east[0], north[0], "o", color="tab:green", label="start")
+    ax.plot(east[-1], north[-1], "s", color="tab:red", label="end")
+    tws, direction = float(result["tws"][0]), float(result["twa"][0] + psi[0])
+    if tws > 0:  # where the wind blows to: -(cos, sin)(direction) in North-West, i.e. East = sin, North = -cos
+        dx, dy = 0.08 * math.sin(direction), -0.08 * math.cos(direction)
+        ax.annotate("", xy=(0.12 + dx, 0.88 + dy), xytext=(0.12 - dx, 0.88 - dy), xycoords="axes fraction",
+                    arrowprops=dict(arrowstyle="-|>", color="black", lw=2))
+        ax.plot([], [], color="black", lw=2, label=f"true wind {tws:.1f} m/s (arrow: where it blows)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("East (m)")
+    ax.set_ylabel("North (m)")
+    ax.set_title(f"Track over {float(result.t[-1]):.0f} s")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize="small")
+    return _save(fig, path)
+
+
+def plot_step_response(result, path, metrics=()) -> Path:
+    """Heading ``psi`` and reference ``psi_ref`` (deg), speed over ground (m/s), rudder and sail angles (deg)
+    over time (s) for a run of the heading controller; each :class:`StepMetrics` of ``metrics`` is marked
+    (the step's time, its settling time and overshoot in the legend)."""
+    t = result.t
+    fig = _figure(figsize=(8, 8))
+    heading, speed, angles = fig.subplots(3, 1, sharex=True)
+    heading.plot(t, np.degrees(result["psi"]), label=r"heading $\psi$")
+    heading.plot(t, np.degrees(result["psi_ref"]), "--", color="black", label=r"reference $\psi_r$")
+    for m in metrics:
+        settled = f"settles in {m.settling_time:.1f} s" if math.isfinite(m.settling_time) else "does not settle"
+        heading.axvline(m.t_step, color="gray", lw=0.8)
+        heading.plot([], [], " ", label=f"step at {m.t_step:g} s: overshoot {math.degrees(m.overshoot):.1f} deg "
+                                        f"({100 * m.overshoot_fraction:.1f} %), {settled} "
+                                        f"(band {math.degrees(m.band):.1f} deg)")
+    heading.set_ylabel("heading (deg)")
+    speed.plot(t, result["speed"], color="tab:green", label="speed over ground")
+    speed.set_ylabel("speed (m/s)")
+    angles.plot(t, np.degrees(result["delta_r"]), color="tab:red", label=r"rudder $\delta_r$")
+    angles.plot(t, np.degrees(result["delta_s"]), color="tab:purple", label=r"sail $\delta_s$")
+    angles.set_ylabel("angle (deg)")
+    angles.set_xlabel("time (s)")
+    for ax, where in ((heading, "lower left"), (speed, "lower right"), (angles, "lower right")):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc=where, fontsize="small")
+    scenario = result.scenario
+    if scenario is not None:
+        fig.suptitle(f"Heading step response: true wind {scenario.wind.speed:g} m/s from "
+                     f"{math.degrees(scenario.wind.direction):g}\N{DEGREE SIGN} (0: North), {scenario.model} model")
+    return _save(fig, path)
+
+
+def plot_polar(polar, path, optimal=None, title: str | None = None) -> Path:
+    """The speed polar (m/s) against ``|twa|`` (deg; bow up, angles clockwise, 0-180 deg).
+
+    For each wind speed of ``polar`` (a :class:`sailsim.analysis.polar.Polar`) its envelope; with one wind
+    speed and the runs at hand, also one thin curve per sail angle (its valid runs); ``optimal``, a polar
+    made with the optimal sail rule, dashed."""
+    from matplotlib import colormaps
+
+    fig = _figure(figsize=(8.5, 6.5))
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")
+    ax.set_theta_direction(-1)
+    ax.set_thetamin(0)
+    ax.set_thetamax(180)
+    speeds = np.unique(polar["tws"])
+    cases = polar.cases
+    if len(speeds) == 1 and cases is not None and np.isfinite(cases["sail"]).any():
+        sails = np.unique(cases["sail"][np.isfinite(cases["sail"])])
+        colors = colormaps["viridis"](np.linspace(0.0, 0.9, len(sails)))
+        for sail, color in zip(sails, colors):
+            rows = cases["sail"] == sail
+            speed = np.where(cases["valid"][rows] > 0, cases["speed"][rows], np.nan)
+            ax.plot(np.abs(cases["twa"][rows]), speed, color=color, lw=0.9,
+                    label=f"sail $|\\delta_s|$ = {math.degrees(sail):.0f}\N{DEGREE SIGN}")
+    for k, tws in enumerate(speeds):
+        rows = polar["tws"] == tws
+        style = dict(color="black", lw=2.2) if len(speeds) == 1 else dict(color=f"C{k}", lw=2.0)
+        ax.plot(np.abs(polar["twa"][rows]), polar["speed"][rows], **style,
+                label=f"envelope over sail angles, tws {tws:g} m/s")
+        if optimal is not None:
+            rows = optimal["tws"] == tws
+            ax.plot(np.abs(optimal["twa"][rows]), optimal["speed"][rows], "--", lw=1.8,
+                    color="tab:red" if len(speeds) == 1 else f"C{k}", label=f"optimal sail rule, tws {tws:g} m/s")
+    ax.set_thetagrids(range(0, 181, 30), [f"{a}\N{DEGREE SIGN}" for a in range(0, 181, 30)])
+    ax.set_rlabel_position(0)
+    ax.annotate("boat speed (m/s)", xy=(0.0, 0.5 * ax.get_rmax()), xytext=(-48, 0), textcoords="offset points",
+                rotation=90, ha="center", va="center")
+    ax.text(math.radians(135), 1.22 * ax.get_rmax(), "true wind angle\noff the bow", ha="center", va="center")
+    ax.set_title(title or "Speed polar, true wind from the top", pad=14)
+    fig.legend(loc="outside right center", fontsize="small")
+    return _save(fig, path)

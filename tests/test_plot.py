@@ -1,0 +1,73 @@
+"""Figures: written headless, non-empty PNG files; matplotlib stays out of ``import sailsim``."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sailsim.analysis.polar import Polar
+from sailsim.analysis.step_response import step_metrics, step_scenario
+from sailsim.cli import main
+from sailsim.io import load_scenario
+from sailsim.plot import plot_polar, plot_step_response, plot_track
+from sailsim.sim import simulate
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def is_png(path: Path) -> bool:
+    data = path.read_bytes()
+    return data.startswith(PNG) and len(data) > 10_000  # a drawn figure, not an empty canvas
+
+
+@pytest.fixture(scope="module")
+def short_step():
+    return simulate(step_scenario(times=(0.0, 5.0), t_final=15.0))
+
+
+def test_track_plot(tmp_path, short_step):
+    assert is_png(plot_track(short_step, tmp_path / "track.png"))
+
+
+def test_step_response_plot(tmp_path, short_step):
+    assert is_png(plot_step_response(short_step, tmp_path / "step.png", step_metrics(short_step)))
+
+
+def polar_with_runs(speeds=(5.0,)) -> Polar:
+    twa = np.radians(np.arange(0.0, 181.0, 30.0))
+    sails = np.radians([20.0, 60.0])
+    rows = [(s, a, d) for s in speeds for a in twa for d in sails]
+    tws, angle, sail = (np.array(x) for x in zip(*rows))
+    speed = 0.3 * tws * np.sin(angle / 2) * np.cos(sail - angle / 3)
+    cases = {"tws": tws, "twa": angle, "sail": sail, "speed": speed, "valid": (angle > 0.5).astype(float)}
+    best = speed.reshape(-1, 2).max(axis=1) * (angle[::2] > 0.5)
+    columns = {"tws": tws[::2], "twa": angle[::2], "speed": best}
+    return Polar(columns=columns, cases=cases)
+
+
+def test_polar_plot_with_sail_curves_and_the_optimal_polar(tmp_path):
+    polar = polar_with_runs()
+    assert is_png(plot_polar(polar, tmp_path / "polar.png", optimal=polar))
+
+
+def test_polar_plot_of_several_wind_speeds(tmp_path):
+    assert is_png(plot_polar(polar_with_runs((3.0, 5.0, 7.0)), tmp_path / "polar.png"))
+
+
+def test_simulate_plot_option_draws_the_track(tmp_path):
+    out = tmp_path / "out"
+    assert main(["simulate", str(EXAMPLES / "beam_reach.toml"), "--out", str(out), "--plot"]) == 0
+    assert is_png(out / "track.png")
+    assert load_scenario(out / "scenario.toml").wind.speed == 5.0
+
+
+def test_importing_sailsim_does_not_import_matplotlib():
+    code = "import sys, sailsim, sailsim.cli; print('matplotlib' in sys.modules)"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert run.stdout.strip() == "False"
+
