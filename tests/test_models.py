@@ -109,7 +109,7 @@ def test_no_energy_gain_without_wind_or_current():
 
 
 MIRROR = {"y": -1, "psi": -1, "v": -1, "r": -1, "phi": -1, "p": -1, "delta_s": -1, "delta_r": -1,
-          "leeway": -1, "awa": -1, "twa": -1}
+          "leeway": -1, "awa": -1, "twa": -1, "twd": -1}
 
 
 @pytest.mark.parametrize("model", ["3dof", "4dof", "6dof"])

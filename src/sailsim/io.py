@@ -21,8 +21,8 @@ from typing import Any
 
 from .params import CHECKS, Boat, Environment
 from .presets import PRESETS, complete_six_dof
-from .scenario import (ACTUATOR_KINDS, FORCE_MODES, MODELS, SAIL_RULES, SAMPLING_MODES, SOLVER_METHODS,
-                       HeadingControl, HeadingReference, OpenLoop, Scenario)
+from .scenario import (ACTUATOR_KINDS, CURRENT_MODELS, FORCE_MODES, MODELS, SAIL_RULES, SAMPLING_MODES,
+                       SOLVER_METHODS, WIND_MODELS, HeadingControl, Mission, OpenLoop, Scenario)
 
 __all__ = [
     "InputError",
@@ -47,6 +47,8 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "solver.method": SOLVER_METHODS,
     "actuators.kind": ACTUATOR_KINDS,
     "control.mode": tuple(CONTROL_MODES),
+    "wind.model": tuple(WIND_MODELS),
+    "current.model": tuple(CURRENT_MODELS),
     "control.sail": SAIL_RULES,
     "control.sampling": SAMPLING_MODES,
     "boat.preset": tuple(PRESETS),
@@ -140,6 +142,7 @@ def _check_keys(table: dict, allowed: typing.Iterable[str], file: str, prefix: s
 
 def _expected(hint: Any, meta: dict, path: str) -> str:
     """What a field of type ``hint`` takes, in words with its unit, range or allowed values."""
+    hint = _optional(hint)
     if dataclasses.is_dataclass(hint):
         return f"a table [{path}]"
     if hint is str:
@@ -148,13 +151,28 @@ def _expected(hint: Any, meta: dict, path: str) -> str:
         return " or ".join(map(repr, CHOICES[path])) + " or " + _number_words(meta["check"], meta["unit"])
     if typing.get_origin(hint) is tuple:
         args = typing.get_args(hint)
-        count = "numbers" if args[-1] is Ellipsis else f"{len(args)} numbers"
-        return f"an array of {count}, each {_number_words(meta['check'], meta['unit'])}"
+        count = "" if args[-1] is Ellipsis else f"{len(args)} "
+        if typing.get_origin(args[0]) is tuple:  # an array of arrays
+            return f"an array of {count}arrays, each " + _expected(args[0], meta, path)[3:]
+        return f"an array of {count}numbers, each {_number_words(meta['check'], meta['unit'])}"
+    if hint is bool:
+        return "true or false"
+    if hint is int:
+        return "an integer, " + _number_words(meta["check"], meta["unit"])
     return _number_words(meta["check"], meta["unit"])
+
+
+def _optional(hint: Any) -> Any:
+    """``X`` for ``X | None`` (None is a missing key: TOML has no null), else ``hint``."""
+    args = typing.get_args(hint)
+    if type(None) in args and len(args) == 2 and typing.get_origin(hint) is not None:
+        return next(a for a in args if a is not type(None))
+    return hint
 
 
 def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
     """One field's value, parsed and checked against its type hint and metadata."""
+    hint = _optional(hint)
     if dataclasses.is_dataclass(hint):
         return from_table(hint, value, file, path)
     if hint is str:
@@ -173,8 +191,16 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
         args = typing.get_args(hint)
         if not isinstance(value, list) or (args[-1] is not Ellipsis and len(value) != len(args)):
             raise InputError(file, path, value, _expected(hint, meta, path))
-        return tuple(_number(v, meta["check"], meta["unit"], file, f"{path}[{i}]") for i, v in enumerate(value))
-    if hint in (float, float | None):  # None (derive) is a missing key: TOML has no null
+        return tuple(_value(args[0], meta, v, file, f"{path}[{i}]") for i, v in enumerate(value))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise InputError(file, path, value, _expected(hint, meta, path))
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int) or not CHECKS[meta["check"]][0](value):
+            raise InputError(file, path, value, _expected(hint, meta, path))
+        return value
+    if hint is float:
         return _number(value, meta["check"], meta["unit"], file, path)
     raise TypeError(f"sailsim.io cannot read a field of type {hint} ({path})")
 
@@ -239,24 +265,48 @@ def _boat_from_table(table: Any, environment: Environment, file: str, base_dir: 
     return complete_six_dof(from_table(Boat, table, file, "boat"), environment)
 
 
-def _check_reference(reference: HeadingReference, file: str) -> None:
-    """``[control.reference]``: at least one time, strictly increasing, one heading per time."""
-    times, path = reference.times, "control.reference"
+def _check_series(series: Any, names: tuple[str, ...], file: str, path: str) -> None:
+    """A time series table (``[control.reference]``, a wind schedule): ``times`` non-empty and strictly
+    increasing, each field of ``names`` one value per time."""
+    times = series.times
     if not times or any(b <= a for a, b in zip(times, times[1:])):
         raise InputError(file, f"{path}.times", list(times), "a non-empty array of strictly increasing times (s)")
-    if len(reference.headings) != len(times):
-        raise InputError(file, f"{path}.headings", list(reference.headings),
-                         f"an array of {len(times)} headings, one per time of {path}.times (rad)")
+    units = {f.name: f.metadata["unit"] for f in dataclasses.fields(series)}
+    for name in names:
+        values = getattr(series, name)
+        if len(values) != len(times):
+            raise InputError(file, f"{path}.{name}", list(values),
+                             f"an array of {len(times)} {name}, one per time of {path}.times ({units[name]})")
 
 
-def _control_from_table(table: Any, file: str) -> OpenLoop | HeadingControl:
-    """``[control]``: the dataclass of its ``mode`` (default ``"open_loop"``), read from the table."""
-    table = _table(table, file, "control")
-    mode = _choice(table.get("mode", "open_loop"), file, "control.mode")
-    control = from_table(CONTROL_MODES[mode], table, file, "control")
-    if mode == "heading":
-        _check_reference(control.reference, file)
+def _variant(table: Any, file: str, path: str, key: str, default: str, classes: dict[str, type]) -> Any:
+    """A table read into the dataclass ``classes[table[key]]`` (``key`` defaults to ``default``)."""
+    table = _table(table, file, path)
+    return from_table(classes[_choice(table.get(key, default), file, f"{path}.{key}")], table, file, path)
+
+
+def _control_from_table(table: Any, file: str, mission: Mission | None) -> OpenLoop | HeadingControl:
+    """``[control]``: the dataclass of its ``mode`` (default ``"open_loop"``, ``"heading"`` with a
+    mission, which then must be the mode and sets the reference)."""
+    control = _variant(table, file, "control", "mode", "open_loop" if mission is None else "heading", CONTROL_MODES)
+    if mission is not None and control.mode != "heading":
+        raise InputError(file, "control.mode", control.mode, "'heading' with a [mission] (the guidance steers by heading)")
+    if mission is not None and control.reference is not None:
+        raise InputError(file, "control.reference", problem="a [control.reference] table with a [mission]",
+                         expected="no reference: the mission's guidance sets it")
+    if mission is None and control.mode == "heading":
+        if control.reference is None:
+            raise InputError(file, "control.reference", MISSING, "a table [control.reference]")
+        _check_series(control.reference, ("headings",), file, "control.reference")
     return control
+
+
+def _mission_from_table(table: Any, file: str) -> Mission:
+    """``[mission]``: at least one waypoint, each a pair ``[north, west]`` (m)."""
+    mission = from_table(Mission, table, file, "mission")
+    if not mission.waypoints:
+        raise InputError(file, "mission.waypoints", [], "a non-empty array of [north, west] pairs (m)")
+    return mission
 
 
 def _full_initial(model: str, actuators: str, initial: dict[str, float]) -> dict[str, float]:
@@ -283,16 +333,24 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
 
     ``file`` names the source in errors; a ``[boat] file`` is relative to ``base_dir``.  The boat's
     6-DOF defaults are filled for the scenario's environment, and ``initial`` holds every state of the
-    run (zero where not given).  Cross-field check: ``output_dt <= t_final``.
+    run (zero where not given).  Cross-field checks: ``output_dt <= t_final``; a ``[control.reference]``
+    (series checked) without a ``[mission]`` and none with one; a wind schedule's series.
     """
     data = _table(data, file, "")
     environment = from_table(Environment, data.get("environment", {}), file, "environment")
     if "boat" not in data:
         raise InputError(file, "boat", MISSING, _BOAT_EXPECTED)
+    mission = _mission_from_table(data["mission"], file) if "mission" in data else None
+    wind = _variant(data.get("wind", {}), file, "wind", "model", "constant", WIND_MODELS)
+    if wind.model == "schedule":
+        _check_series(wind, ("speeds", "directions"), file, "wind")
     given = {
         "environment": environment,
         "boat": _boat_from_table(data["boat"], environment, file, Path(base_dir)),
-        "control": _control_from_table(data.get("control", {}), file),
+        "wind": wind,
+        "current": _variant(data.get("current", {}), file, "current", "model", "constant", CURRENT_MODELS),
+        "mission": mission,
+        "control": _control_from_table(data.get("control", {}), file, mission),
         "initial": {},  # needs the model and actuators: read below
     }
     scenario = from_table(Scenario, data, file, "", given)
@@ -317,9 +375,13 @@ def _toml_string(s: str) -> str:
 
 
 def _toml_value(v: Any) -> str:
-    """A TOML value: floats by ``repr`` (exact round trip), ``inf``, arrays, quoted strings."""
+    """A TOML value: floats by ``repr`` (exact round trip), ``inf``, integers, booleans, arrays, quoted strings."""
     if isinstance(v, str):
         return _toml_string(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
     if isinstance(v, (tuple, list)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     v = float(v)

@@ -12,7 +12,7 @@ Values are floats for one boat; batched code may put broadcastable arrays in the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field
 from typing import Any
 
 __all__ = [
@@ -25,7 +25,10 @@ __all__ = [
     "Boat",
     "Environment",
     "Wind",
+    "GustyWind",
+    "ScheduledWind",
     "Current",
+    "TidalCurrent",
     "param",
 ]
 
@@ -36,17 +39,21 @@ CHECKS: dict[str, tuple[Any, str]] = {
     "nonnegative": (lambda x: math.isfinite(x) and x >= 0, "a finite number >= 0"),
     "angle_limit": (lambda x: math.isfinite(x) and 0 < x <= math.pi, "an angle in (0, pi]"),
     "positive_or_inf": (lambda x: not math.isnan(x) and x > 0, "a number > 0 (inf allowed)"),
+    "acute": (lambda x: math.isfinite(x) and 0 < x < math.pi / 2, "an angle in (0, pi/2)"),
+    "acute_or_zero": (lambda x: math.isfinite(x) and 0 <= x < math.pi / 2, "an angle in [0, pi/2)"),
 }
 
 
-def param(default: Any = None, *, unit: str, check: str = "any", doc: str, required: bool = False):
-    """A dataclass field with its unit, admissible range (a key of ``CHECKS``) and description."""
+def param(default: Any = None, *, unit: str, check: str = "any", doc: str, required: bool = False,
+          kw_only: Any = MISSING):
+    """A dataclass field with its unit, admissible range (a key of ``CHECKS``) and description
+    (``kw_only=True``: keyword-only in the constructor, as a model selector ahead of positional fields)."""
     metadata = {"unit": unit, "check": check, "doc": doc, "required": required}
     if isinstance(default, (list, tuple)):
-        return field(default=tuple(default), metadata=metadata)
+        return field(default=tuple(default), metadata=metadata, kw_only=kw_only)
     if required:
-        return field(metadata=metadata)
-    return field(default=default, metadata=metadata)
+        return field(metadata=metadata, kw_only=kw_only)
+    return field(default=default, metadata=metadata, kw_only=kw_only)
 
 
 @dataclass(frozen=True)
@@ -156,14 +163,67 @@ class Environment:
 
 @dataclass(frozen=True)
 class Wind:
-    """Constant true wind; ``direction`` is where it comes FROM, measured like psi (0: North, pi/2: West)."""
+    """``[wind] model = "constant"``: a steady, uniform true wind.
 
+    ``direction`` is where the wind comes FROM, measured like psi (0: North, pi/2: West); the other
+    models keep ``speed`` and ``direction`` as their mean (gusty) or initial (schedule) wind.
+    :mod:`sailsim.environment` turns every model into a function of time.
+    """
+
+    model: str = param("constant", unit="-", check="any", doc='"constant", "gusty" or "schedule"', kw_only=True)
     speed: float = param(0.0, unit="m/s", check="nonnegative", doc="true wind speed")
     direction: float = param(0.0, unit="rad", check="any", doc="where the wind comes from, counter-clockwise from North")
 
 
 @dataclass(frozen=True)
-class Current:
-    """Constant water current, inertial frame."""
+class GustyWind(Wind):
+    """``[wind] model = "gusty"``: gusts and shifts, two independent Ornstein-Uhlenbeck processes.
 
+    ``speed(t) = max(speed + g(t), 0)``, ``direction(t) = direction + s(t)``, with ``g`` and ``s``
+    stationary OU processes of standard deviations ``gust_std``, ``shift_std`` and correlation times
+    ``gust_time_constant``, ``shift_time_constant``, drawn from ``seed`` on the grid ``k * grid_dt``
+    (exact discretisation) and interpolated linearly in between.
+    """
+
+    model: str = param("gusty", unit="-", check="any", doc='"gusty"', kw_only=True)
+    gust_std: float = param(1.0, unit="m/s", check="nonnegative", doc="standard deviation of the speed about its mean")
+    gust_time_constant: float = param(10.0, unit="s", check="positive", doc="correlation time of the gusts")
+    shift_std: float = param(math.radians(10.0), unit="rad", check="nonnegative", doc="standard deviation of the direction")
+    shift_time_constant: float = param(60.0, unit="s", check="positive", doc="correlation time of the shifts")
+    seed: int = param(0, unit="-", check="nonnegative", doc="seed of the random gusts and shifts")
+    grid_dt: float = param(1.0, unit="s", check="positive", doc="time step of the sampled processes")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScheduledWind(Wind):
+    """``[wind] model = "schedule"``: the wind is ``(speed, direction)`` at ``t = 0`` and
+    ``(speeds[i], directions[i])`` at ``times[i]``, linear in between, held after the last time.
+
+    ``times`` strictly increasing and > 0, one speed and one direction per time (checked by
+    :mod:`sailsim.io`); a direction change of more than pi is taken as given (no wrapping), so the
+    wind veers or backs the way the numbers say.  Two close times make a sudden change.
+    """
+
+    model: str = param("schedule", unit="-", check="any", doc='"schedule"', kw_only=True)
+    times: tuple[float, ...] = param(unit="s", check="positive", doc="times of the scheduled winds", required=True)
+    speeds: tuple[float, ...] = param(unit="m/s", check="nonnegative", doc="true wind speed at each time", required=True)
+    directions: tuple[float, ...] = param(unit="rad", check="any", doc="wind direction (from) at each time", required=True)
+
+
+@dataclass(frozen=True)
+class Current:
+    """``[current] model = "constant"``: a steady, uniform water current, inertial frame."""
+
+    model: str = param("constant", unit="-", check="any", doc='"constant" or "tidal"', kw_only=True)
     velocity: tuple[float, float] = param((0.0, 0.0), unit="m/s", check="any", doc="current velocity [north, west]")
+
+
+@dataclass(frozen=True)
+class TidalCurrent(Current):
+    """``[current] model = "tidal"``: ``v_c(t) = velocity + amplitude sin(2 pi t / period + phase)``
+    (inertial frame, [north, west]); the default period is the M2 tide's, 12.42 h."""
+
+    model: str = param("tidal", unit="-", check="any", doc='"tidal"', kw_only=True)
+    amplitude: tuple[float, float] = param((0.0, 0.0), unit="m/s", check="any", doc="tidal amplitude [north, west]")
+    period: float = param(44712.0, unit="s", check="positive", doc="tidal period")
+    phase: float = param(0.0, unit="rad", check="any", doc="phase at t = 0")

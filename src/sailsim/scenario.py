@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .params import Boat, Current, Environment, Wind, param
+from .params import Boat, Current, Environment, GustyWind, ScheduledWind, TidalCurrent, Wind, param
 
-__all__ = ["OpenLoop", "HeadingReference", "HeadingControl", "Solver", "Actuators", "Scenario", "MODELS",
-           "FORCE_MODES", "SOLVER_METHODS"]
+__all__ = ["OpenLoop", "HeadingReference", "HeadingControl", "Mission", "Solver", "Actuators", "Scenario", "MODELS",
+           "FORCE_MODES", "SOLVER_METHODS", "WIND_MODELS", "CURRENT_MODELS"]
 
 MODELS = ("3dof", "4dof", "6dof")
 FORCE_MODES = ("exact", "simplified")
@@ -20,6 +20,9 @@ SOLVER_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 ACTUATOR_KINDS = ("ideal", "servo")
 SAIL_RULES = ("optimal",)
 SAMPLING_MODES = ("continuous",)
+#: ``[wind] model`` and ``[current] model`` -> the dataclass their table is read into.
+WIND_MODELS = {"constant": Wind, "gusty": GustyWind, "schedule": ScheduledWind}
+CURRENT_MODELS = {"constant": Current, "tidal": TidalCurrent}
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,10 @@ class HeadingReference:
 @dataclass(frozen=True, kw_only=True)
 class HeadingControl:
     """``[control] mode = "heading"``: the backstepping heading controller (19)-(22) of section 4.1,
-    the rudder allocation through ``asin(sat_1(.))`` and a sail rule.  Defaults: the paper's gains."""
+    the rudder allocation through ``asin(sat_1(.))`` and a sail rule.  Defaults: the paper's gains.
+
+    The reference is ``[control.reference]``, or, with a ``[mission]``, the guidance's (then the
+    reference table must be absent)."""
 
     mode: str = param("heading", unit="-", check="any", doc='"heading"')
     k1: float = param(4.0, unit="1/s", check="positive", doc="k1: omega_3d = -k1 sin(psi - psi_r) + psi_r_dot")
@@ -58,7 +64,34 @@ class HeadingControl:
     k4: float = param(0.2, unit="1/s", check="nonnegative", doc="k4: gain of the disturbance estimate (21); 0 turns it off")
     sail: str | float = param("optimal", unit="rad", check="any", doc='"optimal" (section 4.2) or a fixed sail angle delta_s')
     sampling: str | float = param("continuous", unit="Hz", check="positive", doc='"continuous" or a sample rate (zero-order hold)')
-    reference: HeadingReference = param(unit="-", doc="[control.reference] table", required=True)
+    reference: HeadingReference | None = param(None, unit="-", doc="[control.reference] table (absent with a [mission])")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mission:
+    """``[mission]``: waypoints sailed in order by the guidance of :mod:`sailsim.control.guidance`,
+    which sets the reference of the heading controller of ``[control]``.
+
+    Positions are inertial ``[north, west]`` (m); angles are measured from the true wind's direction.
+    The no-go zone is ``|heading - wind direction| < no_go``: a mark inside it is reached by beating
+    (close-hauled at ``no_go``) and tacking when the boat leaves a corridor of half-width ``corridor``
+    about the wind's axis through the mark, or when the mark comes outside the zone (the layline).
+    ``run_no_go > 0`` does the same downwind (broad reaches at ``pi - run_no_go``, gybes); 0: the boat
+    runs dead downwind, the default boat's best downwind VMG.  The default ``no_go`` is the default
+    boat's best upwind VMG angle in its steady polar (50 deg, for 3 to 8 m/s of wind).
+    """
+
+    waypoints: tuple[tuple[float, float], ...] = param(unit="m", check="any", doc="marks [north, west], sailed in order", required=True)
+    radius: float = param(5.0, unit="m", check="positive", doc="a mark is reached within this distance of G")
+    no_go: float = param(0.8726646259971648, unit="rad", check="acute", doc="half-angle of the no-go zone about the wind, the close-hauled angle")
+    run_no_go: float = param(0.0, unit="rad", check="acute_or_zero", doc="half-angle of the downwind no-go zone (0: none)")
+    corridor: float = param(25.0, unit="m", check="positive", doc="half-width of the tacking corridor about the wind's axis through the mark")
+    lookahead: float = param(0.0, unit="m", check="nonnegative", doc="line following: line-of-sight lookahead along the leg (0: head for the mark)")
+    station_keeping: bool = param(False, unit="-", check="any", doc="after the last mark, stay within radius of it (else hold the last heading)")
+    stall_speed: float = param(0.25, unit="m/s", check="positive", doc="in irons: speed through the water below this, heading in the no-go zone ...")
+    stall_time: float = param(5.0, unit="s", check="positive", doc="... for this long: bear away to a beam reach")
+    recover_speed: float = param(0.6, unit="m/s", check="positive", doc="the recovery ends at this speed, heading out of the no-go zone")
+    rate: float = param(2.0, unit="Hz", check="positive", doc="guidance sample rate")
 
 
 @dataclass(frozen=True)
@@ -105,5 +138,6 @@ class Scenario:
     current: Current = field(default_factory=Current, metadata={"unit": "-", "check": "any", "doc": "[current]", "required": False})
     initial: dict[str, float] = field(default_factory=dict, metadata={"unit": "SI", "check": "any", "doc": "[initial] state by column name; missing ones are zero", "required": False})
     control: OpenLoop | HeadingControl = field(default_factory=OpenLoop, metadata={"unit": "-", "check": "any", "doc": "[control]", "required": False})
+    mission: Mission | None = param(None, unit="-", doc="[mission]: waypoints for the guidance (absent: none)")
     actuators: Actuators = field(default_factory=Actuators, metadata={"unit": "-", "check": "any", "doc": "[actuators]", "required": False})
     solver: Solver = field(default_factory=Solver, metadata={"unit": "-", "check": "any", "doc": "[solver]", "required": False})

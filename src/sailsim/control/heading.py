@@ -14,7 +14,6 @@ Angles in rad, rates in rad/s, ``omega_3`` the body yaw rate ``r`` (state column
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from ..models import get_model
 from ..physics.frames import namespace, to_body
-from .reference import heading_reference, reference_breakpoints
+from .reference import heading_reference
 from .sail import optimal_sail_angle
 
 __all__ = ["Backstepping", "backstepping", "lyapunov", "rudder_allocation", "SPEED_FLOOR", "HeadingCommands",
@@ -99,18 +98,20 @@ class HeadingCommands(NamedTuple):
     c_hat_dot: object
 
 
-def heading_commands(control, boat, environment, kinematics, wind, current, t, plant, c_hat) -> HeadingCommands:
+def heading_commands(control, boat, environment, kinematics, wind, current, t, plant, c_hat,
+                     reference=None) -> HeadingCommands:
     """Sail and rudder commands of the heading controller for plant states ``plant`` ``(..., n)`` at ``t`` (s).
 
     ``control`` a :class:`sailsim.scenario.HeadingControl`; ``kinematics`` the model's state -> (R, v,
     omega) map (:attr:`sailsim.models.Model.kinematics`); ``wind``, ``current`` inertial ``(3,)`` or
-    ``(..., 3)`` (m/s); ``c_hat`` ``(...)`` (rad/s^2).  Uses ``psi``, ``r`` (as ``omega_3``) and the
+    ``(..., 3)`` (m/s); ``c_hat`` ``(...)`` (rad/s^2); ``reference`` ``(psi_r, psi_r_dot, psi_r_ddot)``
+    (rad, rad/s, rad/s^2), by default ``control.reference`` at ``t``.  Uses ``psi``, ``r`` (as ``omega_3``) and the
     body velocity ``v``: the rudder allocation's ``|v|`` is the horizontal speed through the water
     ``|(v - v_c)_1,2|`` (body x-y components); the sail rule's apparent velocity is the paper's
     ``v_as = v - v_w`` taken at G (body frame), not at the sail's centre of effort.
     """
     xp = namespace(plant)
-    psi_r, psi_r_dot, psi_r_ddot = heading_reference(control.reference, t)
+    psi_r, psi_r_dot, psi_r_ddot = heading_reference(control.reference, t) if reference is None else reference
     law = backstepping(plant[..., 2], plant[..., 5], c_hat, psi_r, psi_r_dot, psi_r_ddot,
                        control.k1, control.k2, control.k3, control.k4)
     kin = kinematics(plant)
@@ -126,7 +127,7 @@ def heading_commands(control, boat, environment, kinematics, wind, current, t, p
 
 
 class _Held(NamedTuple):
-    """Memory of the sampled controller: the last sample's time (s), ``c_hat`` (rad/s^2) and ``c_hat_dot``
+    """The sampled controller's last sample: its time (s), ``c_hat`` (rad/s^2) and ``c_hat_dot``
     (rad/s^3), and the commands held until the next sample (rad, flag)."""
 
     t: float
@@ -135,6 +136,24 @@ class _Held(NamedTuple):
     delta_s: float
     delta_r: float
     saturated: bool
+
+
+class _Memory(NamedTuple):
+    """The controller's discrete memory: the reference generator's state, and the sampled mode's
+    :class:`_Held` (None when continuous)."""
+
+    reference: object
+    held: _Held | None
+
+
+def _on_grid(t: float, period: float | None) -> bool:
+    """Whether ``t`` (s) is a multiple of ``period`` (s; None: never)."""
+    return period is not None and abs(t / period - round(t / period)) < 1e-9
+
+
+def _grid(period: float | None, t_final: float) -> np.ndarray:
+    """The instants ``k period`` in ``[0, t_final)`` (s); none for ``period = None``."""
+    return np.zeros(0) if period is None else period * np.arange(math.ceil(t_final / period - 1e-9))
 
 
 class HeadingController:
@@ -148,56 +167,79 @@ class HeadingController:
       ``c_hat`` over the period just ended (forward Euler, ``c_hat += c_hat_dot / f`` with the previous
       sample's ``c_hat_dot``), and computes ``delta_s, delta_r``, held until the next sample.
 
-    The reference's steps are breakpoints.  Trajectory columns: ``psi_ref`` (rad), ``c_hat`` (rad/s^2)
-    and ``rudder_saturated`` (0 or 1).
+    The reference comes from a reference generator (protocol of
+    :class:`sailsim.control.reference.TimedReference`): ``[control.reference]``, whose steps are
+    breakpoints, or the mission guidance, stepped at its own sample instants.  While the generator says
+    it is not ``estimating``, ``c_hat`` is held at 0.  Trajectory columns: ``psi_ref`` (rad),
+    ``c_hat`` (rad/s^2), ``rudder_saturated`` (0 or 1), and the generator's.
     """
 
-    def __init__(self, control, boat, environment, model: str, wind, current):
-        """``control`` a :class:`sailsim.scenario.HeadingControl`; ``wind``, ``current`` inertial (3,) m/s."""
-        self.control = control
-        kinematics = get_model(model).kinematics
-        wind, current = np.asarray(wind, dtype=float), np.asarray(current, dtype=float)
-        self._commands = functools.partial(heading_commands, control, boat, environment, kinematics, wind, current)
+    def __init__(self, control, boat, environment, model: str, wind, current, reference):
+        """``control`` a :class:`sailsim.scenario.HeadingControl`; ``wind``, ``current`` functions of
+        ``t`` (s) giving inertial ``(3,)`` velocities (m/s, :mod:`sailsim.environment`); ``reference``
+        a reference generator."""
+        self.control, self.boat, self.environment = control, boat, environment
+        self.kinematics = get_model(model).kinematics
+        self.wind, self.current, self.reference = wind, current, reference
         self.sampled = control.sampling != "continuous"
+        self.period = 1.0 / control.sampling if self.sampled else None
         self.state_names = () if self.sampled else ("c_hat",)
 
+    def _commands(self, t, plant_state, c_hat, reference_state) -> HeadingCommands:
+        return heading_commands(self.control, self.boat, self.environment, self.kinematics, self.wind(t),
+                                self.current(t), t, plant_state, c_hat, self.reference.at(reference_state, t))
+
+    def _hold(self, t, plant_state, c_hat, reference_state) -> _Held:
+        out = self._commands(t, plant_state, c_hat, reference_state)
+        c_hat_dot = float(out.c_hat_dot) if self.reference.estimating(reference_state) else 0.0
+        return _Held(t, c_hat, c_hat_dot, float(out.delta_s), float(out.delta_r), bool(out.saturated))
+
     def initial(self, plant_state):
+        reference = self.reference.initial(0.0, plant_state, self.wind(0.0), self.current(0.0))
         if not self.sampled:
-            return np.zeros(1), None
-        return np.zeros(0), self.update(0.0, plant_state, np.zeros(0), _Held(0.0, 0.0, 0.0, 0.0, 0.0, False))[1]
+            return np.zeros(1), _Memory(reference, None)
+        return np.zeros(0), _Memory(reference, self._hold(0.0, plant_state, 0.0, reference))
 
     def sample_times(self, t_final: float):
-        if not self.sampled:
-            return np.zeros(0)
-        period = 1.0 / self.control.sampling
-        return period * np.arange(math.ceil(t_final / period - 1e-9))
+        return np.unique(np.concatenate([_grid(self.reference.period, t_final), _grid(self.period, t_final)]))
 
     def breakpoints(self, t_final: float):
-        return reference_breakpoints(self.control.reference, t_final)
+        return self.reference.breakpoints(t_final)
 
     def update(self, t, plant_state, state, memory):
+        reference, held = memory
+        if _on_grid(t, self.reference.period):
+            reference = self.reference.step(reference, t, plant_state, self.wind(t), self.current(t))
+        estimating = self.reference.estimating(reference)
         if not self.sampled:
-            return state, memory
-        c_hat = memory.c_hat + (t - memory.t) * memory.c_hat_dot
-        out = self._commands(t, plant_state, c_hat)
-        return state, _Held(t, c_hat, float(out.c_hat_dot), float(out.delta_s), float(out.delta_r), bool(out.saturated))
+            return (state if estimating else np.zeros(1)), _Memory(reference, None)
+        if _on_grid(t, self.period):
+            c_hat = held.c_hat + (t - held.t) * held.c_hat_dot if estimating else 0.0
+            held = self._hold(t, plant_state, c_hat, reference)
+        return state, _Memory(reference, held)
 
     def commands(self, t, plant_state, state, memory):
         if self.sampled:
-            return memory.delta_s, memory.delta_r
-        out = self._commands(t, plant_state, state[0])
+            return memory.held.delta_s, memory.held.delta_r
+        out = self._commands(t, plant_state, state[0], memory.reference)
         return float(out.delta_s), float(out.delta_r)
 
     def derivative(self, t, plant_state, state, memory):
         if self.sampled:
             return np.zeros(0)
+        if not self.reference.estimating(memory.reference):
+            return np.zeros(1)
         k = self.control
-        reference = heading_reference(k.reference, t)
-        law = backstepping(plant_state[2], plant_state[5], state[0], *reference, k.k1, k.k2, k.k3, k.k4)
+        law = backstepping(plant_state[2], plant_state[5], state[0], *self.reference.at(memory.reference, t),
+                           k.k1, k.k2, k.k3, k.k4)
         return np.array([float(law.c_hat_dot)])
 
     def outputs(self, t, plant_state, state, memory):
-        c_hat = memory.c_hat if self.sampled else state[0]
-        saturated = memory.saturated if self.sampled else self._commands(t, plant_state, c_hat).saturated
-        psi_ref = heading_reference(self.control.reference, t)[0]
-        return {"psi_ref": float(psi_ref), "c_hat": float(c_hat), "rudder_saturated": float(saturated)}
+        c_hat = memory.held.c_hat if self.sampled else state[0]
+        if self.sampled:
+            saturated = memory.held.saturated
+        else:
+            saturated = self._commands(t, plant_state, c_hat, memory.reference).saturated
+        psi_ref = self.reference.at(memory.reference, t)[0]
+        return {"psi_ref": float(psi_ref), "c_hat": float(c_hat), "rudder_saturated": float(saturated),
+                **self.reference.outputs(memory.reference)}

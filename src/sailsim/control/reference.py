@@ -15,7 +15,7 @@ import numpy as np
 
 from ..physics.frames import namespace
 
-__all__ = ["heading_reference", "reference_breakpoints"]
+__all__ = ["heading_reference", "reference_breakpoints", "TimedReference"]
 
 
 def heading_reference(reference, t):
@@ -34,3 +34,41 @@ def reference_breakpoints(reference, t_final: float) -> np.ndarray:
     """The instants in ``(0, t_final)`` where ``psi_r`` or ``psi_r_dot`` jumps (s)."""
     jumps = list(reference.times[1:]) + ([reference.ramp_start] if reference.rate != 0.0 else [])
     return np.array([t for t in jumps if 0.0 < t < t_final])
+
+
+class TimedReference:
+    """A :class:`sailsim.scenario.HeadingReference` as a reference generator: no state, no samples.
+
+    The protocol :class:`sailsim.control.heading.HeadingController` drives (the mission guidance,
+    :class:`sailsim.control.guidance.Guidance`, follows it too):
+
+    - ``period``: sample period (s) of ``step``, None for none;
+    - ``initial(t, plant, wind, current) -> state`` and ``step(state, t, plant, wind, current) -> state``
+      (plant state ``(n,)``, inertial wind and current ``(3,)`` in m/s) at the instants ``k period``;
+    - ``at(state, t) -> (psi_r, psi_r_dot, psi_r_ddot)`` (rad, rad/s, rad/s^2);
+    - ``estimating(state)``: whether the disturbance estimate ``c_hat`` runs (else it is held at 0);
+    - ``breakpoints(t_final)``: other instants where the reference jumps; ``outputs(state)``: columns.
+    """
+
+    period = None
+
+    def __init__(self, reference):
+        self.reference = reference
+
+    def initial(self, t, plant, wind, current):
+        return None
+
+    def step(self, state, t, plant, wind, current):
+        return state
+
+    def at(self, state, t):
+        return heading_reference(self.reference, t)
+
+    def estimating(self, state) -> bool:
+        return True
+
+    def breakpoints(self, t_final: float) -> np.ndarray:
+        return reference_breakpoints(self.reference, t_final)
+
+    def outputs(self, state) -> dict[str, float]:
+        return {}

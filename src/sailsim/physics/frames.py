@@ -131,6 +131,8 @@ def wind_velocity(speed, direction):
 
     ``direction`` is where the wind comes FROM, measured like psi (design.md section 2).
     """
+    if type(speed) is float and type(direction) is float:
+        return np.array([-speed * math.cos(direction), -speed * math.sin(direction), 0.0])
     xp = namespace(speed, direction)
     speed = xp.asarray(speed, dtype=xp.float64)
     direction = xp.asarray(direction, dtype=xp.float64)

@@ -16,7 +16,8 @@ def diagnostics(model, states, wind, current) -> dict[str, np.ndarray]:
     - ``leeway``: angle of the velocity through the water from the bow, positive to port (rad);
     - ``aws``, ``awa``: apparent wind (the opposite of the paper's apparent velocity) at G: speed (m/s)
       and the angle it comes from, from the bow, positive to port (rad);
-    - ``tws``, ``twa``: true wind speed (m/s) and angle it comes from, from the bow (rad).
+    - ``tws``, ``twa``: true wind speed (m/s) and angle it comes from, from the bow (rad);
+    - ``twd``: true wind direction, where it comes from, measured like psi (rad).
     ``wind`` and ``current`` are inertial ``(n, 3)`` or ``(3,)`` (m/s).  Any array namespace.
     """
     xp = namespace(states)
@@ -33,4 +34,5 @@ def diagnostics(model, states, wind, current) -> dict[str, np.ndarray]:
         "awa": xp.atan2(-apparent_wind[:, 1], -apparent_wind[:, 0]),
         "tws": xp.hypot(wind[:, 0], wind[:, 1]),
         "twa": wrap_angle(xp.atan2(-wind[:, 1], -wind[:, 0]) - psi),
+        "twd": xp.atan2(-wind[:, 1], -wind[:, 0]),
     }

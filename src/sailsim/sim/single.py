@@ -3,6 +3,7 @@
 The integrated state is ``[plant states, actuator angles (servo only), controller states]``.  The
 integration runs segment by segment between the controller's sample instants and breakpoints, so a
 step never crosses a discontinuity of the commands (the paper's variable-step setting, section 5).
+Wind and current are the scenario's models as continuous functions of time (:mod:`sailsim.environment`).
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ import numpy as np
 import scipy.integrate
 
 from ..control import make_controller
+from ..environment import current_model, wind_series
 from ..models import Inputs, get_model
 from ..models.actuators import saturate, servo_rate
-from ..physics.frames import wind_velocity
 from .diagnostics import diagnostics
 from .result import Result
 
@@ -33,15 +34,6 @@ def initial_plant_state(model, initial: dict) -> np.ndarray:
     return np.array([float(initial.get(name, 0.0)) for name in model.state_names])
 
 
-def _constant_wind(scenario) -> np.ndarray:
-    return np.asarray(wind_velocity(scenario.wind.speed, scenario.wind.direction))
-
-
-def _constant_current(scenario) -> np.ndarray:
-    north, west = scenario.current.velocity
-    return np.array([north, west, 0.0])
-
-
 def simulate(scenario) -> Result:
     """Simulate ``scenario`` (a :class:`sailsim.scenario.Scenario`) and return its :class:`Result`.
 
@@ -52,8 +44,8 @@ def simulate(scenario) -> Result:
     boat, environment = scenario.boat, scenario.environment
     limits, actuators = boat.limits, scenario.actuators
     exact = scenario.forces == "exact"
-    controller = make_controller(scenario)
-    wind, current = _constant_wind(scenario), _constant_current(scenario)
+    wind, current = wind_series(scenario.wind, scenario.t_final), current_model(scenario.current)  # functions of t
+    controller = make_controller(scenario, wind, current)
     servo = actuators.kind == "servo"
 
     n_plant = len(model.state_names)
@@ -80,7 +72,8 @@ def simulate(scenario) -> Result:
     def fun(t, y):
         plant, ctrl = y[:n_plant], y[n_plant + n_act:]
         delta_s, delta_r, rate_s, rate_r = angles(t, y)
-        plant_dot = model.rhs(plant, Inputs(delta_s, delta_r, rate_s, rate_r), boat, environment, wind, current, exact)
+        plant_dot = model.rhs(plant, Inputs(delta_s, delta_r, rate_s, rate_r), boat, environment, wind(t), current(t),
+                              exact)
         parts = [plant_dot]
         if servo:
             parts.append(np.array([rate_s, rate_r]))
@@ -121,8 +114,11 @@ def simulate(scenario) -> Result:
         # a row at t_end (but the last) is left to the next segment: after a sample's update, as the hold
         # is right-continuous (row 0 too)
         horizon = t_end + 1e-12 if t_end == edges[-1] else t_end - 1e-12
+        # first try the whole segment (at most max_step): short segments between samples then cost one
+        # step, not scipy's initial step selection and its small first step; a step too long is rejected
         solver = solver_class(fun, t_start, y, t_end, max_step=scenario.solver.max_step,
-                              rtol=scenario.solver.rtol, atol=scenario.solver.atol)
+                              rtol=scenario.solver.rtol, atol=scenario.solver.atol,
+                              first_step=min(scenario.solver.max_step, t_end - t_start))
         while solver.status == "running":
             step_message = solver.step()
             if solver.status == "failed":
@@ -148,7 +144,7 @@ def _result(scenario, model, rows, extras, wind, current, success, message) -> R
     table = np.array(rows).reshape(len(rows), len(names))
     columns = {name: table[:, k] for k, name in enumerate(names)}
     states = table[:, 1:1 + len(model.state_names)]
-    columns.update(diagnostics(model, states, wind, current))
+    columns.update(diagnostics(model, states, wind(columns["t"]), current(columns["t"])))
     for key in (extras[0] if extras else {}):
         columns[key] = np.array([float(e[key]) for e in extras])
     return Result(columns=columns, success=success, message=message, scenario=scenario)

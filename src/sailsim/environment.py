@@ -1,0 +1,125 @@
+"""Wind and current that change in time, as deterministic functions ``f(t) -> (..., 3)``.
+
+The ``[wind]`` and ``[current]`` models of a scenario (:mod:`sailsim.params`) become callables of the
+time ``t`` (s) that return inertial velocities (North-West-Up, m/s, z component 0), uniform in space.
+Both simulation paths use them: :func:`sailsim.sim.simulate` calls them inside the right-hand side, the
+batched engine once per step.  They are pure and continuous in ``t``: random processes are drawn
+once, from their seed, on a time grid and interpolated linearly, so an adaptive integrator that
+evaluates the same ``t`` twice sees the same wind, and a step never meets a jump.
+
+- :class:`WindSeries`: speed and direction sampled at ``times``, linear in between, held outside;
+  it represents every wind model (:func:`wind_series`): constant (two equal samples), schedule (the
+  given points) and gusty (Ornstein-Uhlenbeck processes, :func:`ornstein_uhlenbeck`);
+- :class:`SinusoidalCurrent`: ``v_c(t) = velocity + amplitude sin(omega t + phase)`` (constant: amplitude 0).
+
+Written against the array namespace of the series (NumPy or JAX), batch axes first.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .physics.frames import namespace, wind_velocity
+
+__all__ = ["WindSeries", "SinusoidalCurrent", "ornstein_uhlenbeck", "wind_series", "current_model"]
+
+
+class WindSeries(NamedTuple):
+    """True wind sampled at ``times`` ``(K,)`` (s, increasing, K >= 2): ``speed`` ``(..., K)`` (m/s) and
+    ``direction`` ``(..., K)`` (rad, where it comes from, measured like psi; not wrapped, so that it
+    interpolates through a shift the short way the samples say)."""
+
+    times: object
+    speed: object
+    direction: object
+
+    def at(self, t):
+        """``(speed, direction)`` at ``t`` (s): linear between samples, the end values outside.
+
+        ``t`` a float (any series) or an array ``(M,)`` (a series without batch axes); each result has
+        the series' batch shape followed by ``t``'s shape.
+        """
+        if isinstance(t, float) and type(self.speed) is np.ndarray and self.speed.ndim == 1:  # one boat: fast path
+            return float(np.interp(t, self.times, self.speed)), float(np.interp(t, self.times, self.direction))
+        xp = namespace(self.speed, t)
+        t = xp.asarray(t, dtype=xp.float64)
+        times = self.times
+        i = xp.clip(xp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 2)
+        t0, t1 = xp.take(times, i), xp.take(times, i + 1)
+        w = xp.clip((t - t0) / (t1 - t0), 0.0, 1.0)
+        return tuple(xp.take(v, i, axis=-1) * (1.0 - w) + xp.take(v, i + 1, axis=-1) * w
+                     for v in (self.speed, self.direction))
+
+    def __call__(self, t):
+        """True wind velocity ``v_w`` at ``t``, inertial ``(..., 3)`` (m/s), see :meth:`at`."""
+        return wind_velocity(*self.at(t))
+
+
+class SinusoidalCurrent(NamedTuple):
+    """``v_c(t) = velocity + amplitude sin(omega t + phase)``: ``velocity``, ``amplitude`` inertial
+    ``(..., 3)`` (m/s), ``omega`` (rad/s), ``phase`` (rad)."""
+
+    velocity: object
+    amplitude: object
+    omega: float
+    phase: float
+
+    def __call__(self, t):
+        """Current velocity at ``t`` (s, a float or an array ``(M,)``): ``(..., 3)`` or ``(M, 3)`` (m/s)."""
+        xp = namespace(self.velocity, t)
+        s = xp.sin(self.omega * xp.asarray(t, dtype=xp.float64) + self.phase)
+        return self.velocity + self.amplitude * s[..., None]
+
+
+def ornstein_uhlenbeck(rng: np.random.Generator, shape: tuple[int, ...], count: int, dt: float, std: float,
+                       time_constant: float) -> np.ndarray:
+    """``count`` samples ``x_k = x(k dt)`` of a stationary Ornstein-Uhlenbeck process, ``shape + (count,)``.
+
+    ``dx = -x / tau dt + std sqrt(2 / tau) dW`` (mean 0, stationary standard deviation ``std``,
+    correlation ``exp(-|s| / tau)``, ``tau = time_constant`` in s), sampled exactly:
+    ``x_0 ~ N(0, std^2)``, ``x_{k+1} = a x_k + std sqrt(1 - a^2) xi_k`` with ``a = exp(-dt / tau)``
+    and ``xi_k`` independent standard normal draws of ``rng``.
+    """
+    a = math.exp(-dt / time_constant)
+    xi = rng.standard_normal(shape + (count,))
+    x = np.empty_like(xi)
+    x[..., 0] = std * xi[..., 0]
+    for k in range(1, count):
+        x[..., k] = a * x[..., k - 1] + std * math.sqrt(1.0 - a * a) * xi[..., k]
+    return x
+
+
+def wind_series(wind, t_final: float, count: int | None = None) -> WindSeries:
+    """The :class:`WindSeries` of a ``[wind]`` model (:class:`sailsim.params.Wind` or a subclass) on
+    ``[0, t_final]`` (s); ``count`` boats give ``(count, K)`` samples (independent gusts per boat,
+    all drawn from the one seed), else ``(K,)``.
+
+    - constant: ``speed``, ``direction`` at 0 and 1 s (held after);
+    - schedule: ``(speed, direction)`` at 0, then ``(speeds[i], directions[i])`` at ``times[i]``;
+    - gusty: ``speed + g``, clipped at 0, and ``direction + s`` at ``k grid_dt`` up to past ``t_final``,
+      ``g`` and ``s`` :func:`ornstein_uhlenbeck` processes drawn in that order from ``seed``.
+    """
+    shape = () if count is None else (count,)
+    if wind.model == "gusty":
+        k = math.ceil(t_final / wind.grid_dt) + 2
+        rng = np.random.default_rng(wind.seed)
+        gust = ornstein_uhlenbeck(rng, shape, k, wind.grid_dt, wind.gust_std, wind.gust_time_constant)
+        shift = ornstein_uhlenbeck(rng, shape, k, wind.grid_dt, wind.shift_std, wind.shift_time_constant)
+        return WindSeries(wind.grid_dt * np.arange(k), np.maximum(wind.speed + gust, 0.0), wind.direction + shift)
+    if wind.model == "schedule":
+        times, speed, direction = (0.0, *wind.times), (wind.speed, *wind.speeds), (wind.direction, *wind.directions)
+    else:
+        times, speed, direction = (0.0, 1.0), (wind.speed,) * 2, (wind.direction,) * 2
+    return WindSeries(np.array(times), *(np.broadcast_to(np.array(v), shape + (len(times),)) for v in (speed, direction)))
+
+
+def current_model(current) -> SinusoidalCurrent:
+    """The :class:`SinusoidalCurrent` of a ``[current]`` model (:class:`sailsim.params.Current` or
+    :class:`sailsim.params.TidalCurrent`); a constant current has amplitude 0."""
+    amplitude = getattr(current, "amplitude", (0.0, 0.0))
+    omega = 2.0 * math.pi / current.period if current.model == "tidal" else 0.0
+    return SinusoidalCurrent(np.array([*current.velocity, 0.0]), np.array([*amplitude, 0.0]), omega,
+                        getattr(current, "phase", 0.0))
