@@ -64,18 +64,19 @@ def plot_track(result, path, arrows: int = 12) -> Path:
 def plot_step_response(result, path, metrics=()) -> Path:
     """Heading ``psi`` and reference ``psi_ref`` (deg), speed over ground (m/s), rudder and sail angles (deg)
     over time (s) for a run of the heading controller; each :class:`StepMetrics` of ``metrics`` is marked
-    (the step's time, its settling time and overshoot in the legend)."""
+    (the step's time as a line, its overshoot and settling time above the heading panel)."""
     t = result.t
     fig = _figure(figsize=(8, 8))
     heading, speed, angles = fig.subplots(3, 1, sharex=True)
     heading.plot(t, np.degrees(result["psi"]), label=r"heading $\psi$")
     heading.plot(t, np.degrees(result["psi_ref"]), "--", color="black", label=r"reference $\psi_r$")
+    notes = []
     for m in metrics:
         settled = f"settles in {m.settling_time:.1f} s" if math.isfinite(m.settling_time) else "does not settle"
         heading.axvline(m.t_step, color="gray", lw=0.8)
-        heading.plot([], [], " ", label=f"step at {m.t_step:g} s: overshoot {math.degrees(m.overshoot):.1f} deg "
-                                        f"({100 * m.overshoot_fraction:.1f} %), {settled} "
-                                        f"(band {math.degrees(m.band):.1f} deg)")
+        notes.append(f"step at {m.t_step:g} s: overshoot {math.degrees(m.overshoot):.1f} deg "
+                     f"({100 * m.overshoot_fraction:.1f} %), {settled} (2 % band, {math.degrees(m.band):.1f} deg)")
+    heading.set_title("; ".join(notes), fontsize="small")
     heading.set_ylabel("heading (deg)")
     speed.plot(t, result["speed"], color="tab:green", label="speed over ground")
     speed.set_ylabel("speed (m/s)")
@@ -83,7 +84,7 @@ def plot_step_response(result, path, metrics=()) -> Path:
     angles.plot(t, np.degrees(result["delta_s"]), color="tab:purple", label=r"sail $\delta_s$")
     angles.set_ylabel("angle (deg)")
     angles.set_xlabel("time (s)")
-    for ax, where in ((heading, "lower left"), (speed, "lower right"), (angles, "lower right")):
+    for ax, where in ((heading, "center right"), (speed, "lower right"), (angles, "lower right")):
         ax.grid(True, alpha=0.3)
         ax.legend(loc=where, fontsize="small")
     scenario = result.scenario

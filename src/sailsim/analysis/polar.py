@@ -72,7 +72,7 @@ class PolarOptions:
     speed_tol: float = 0.01
     heading_tol: float = math.radians(10.0)
     initial_speed: float = 0.5
-    output_dt: float = 0.5
+    output_dt: float = 1.0
     environment: Environment = field(default_factory=Environment)
     forces: str = "exact"
     workers: int | None = None
