@@ -43,6 +43,17 @@ def test_jax_and_numpy_paths_agree():
     for name, value in reference.means.items():
         np.testing.assert_allclose(compiled.means[name], value, rtol=1e-9, atol=1e-12, err_msg=name)
 
+    # other parameter values, same shapes: the compiled run is reused and gives the new numbers
+    from sailsim.sim.jax_backend import _compiled
+    hits = _compiled.cache_info().hits
+    options["wind"] = 1.2 * options["wind"]
+    boat = broadcast_boat(boat, {"sail.area": [0.5, 0.6, 0.7, 0.59]})
+    again = simulate_batch_jax("4dof", boat, state0, **options)
+    assert _compiled.cache_info().hits == hits + 1
+    np.testing.assert_allclose(again.final, simulate_batch("4dof", boat, state0, **options).final, rtol=1e-9,
+                               atol=1e-12)
+    assert np.abs(again.final - compiled.final)[:3].max() > 0.1
+
 
 def test_without_jax_the_error_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "jax", None)  # import jax now raises ImportError

@@ -39,8 +39,8 @@ from ..physics.frames import namespace
 from .diagnostics import diagnostics
 from .result import Result
 
-__all__ = ["METHODS", "SampledController", "BatchResult", "stack_boats", "broadcast_boat", "rk_step",
-           "simulate_batch"]
+__all__ = ["METHODS", "SampledController", "BatchResult", "stack_dataclasses", "stack_boats", "broadcast_boat",
+           "rk_step", "simulate_batch"]
 
 #: Explicit Runge-Kutta schemes as Butcher tableaus ``(a rows, b)`` (autonomous: no ``c`` needed).
 METHODS: dict[str, tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]] = {
@@ -153,30 +153,38 @@ def _replace_fields(obj, values: dict[str, Any], prefix: str):
     return dataclasses.replace(obj, **changes)
 
 
-def stack_boats(boats) -> Boat:
-    """One batched :class:`Boat` from N boats: each number field becomes an ``(N,)`` array, each
-    per-axis triple an ``(N, 3)`` array, ``name`` the tuple of names.  ``None`` fields (6-DOF
-    extras) must be None in every boat or in none."""
-    boats = list(boats)
+def stack_dataclasses(objs, _path: str = ""):
+    """One batched dataclass from N of one type (boats, environments, actuators, controllers' settings).
 
-    def stack(objs, path):
-        first = objs[0]
-        changes = {}
-        for f in dataclasses.fields(first):
-            values = [getattr(o, f.name) for o in objs]
-            if dataclasses.is_dataclass(values[0]):
-                changes[f.name] = stack(values, path + f.name + ".")
-            elif all(v is None for v in values):
-                continue
-            elif any(v is None for v in values):
-                raise ValueError(f"field {path + f.name!r} is None in some boats only: complete them first")
-            elif f.name == "name":
-                changes[f.name] = tuple(values)
-            else:
+    Nested dataclasses are stacked field by field; a field equal in all keeps its value (a float stays a
+    float); one that differs becomes an ``(N,)`` array (numbers), an ``(N, k)`` array (tuples of ``k``
+    numbers) or the tuple of the N strings.  Values that do not stack (None in some only, a string in
+    some and a number in others) raise ValueError naming the field.
+    """
+    objs = list(objs)
+    changes = {}
+    for f in dataclasses.fields(objs[0]):
+        values = [getattr(o, f.name) for o in objs]
+        if all(dataclasses.is_dataclass(v) for v in values):
+            changes[f.name] = stack_dataclasses(values, f"{_path}{f.name}.")
+        elif all(v == values[0] for v in values):
+            continue
+        elif all(isinstance(v, str) for v in values):
+            changes[f.name] = tuple(values)
+        else:
+            try:
                 changes[f.name] = np.asarray(values, dtype=float)
-        return dataclasses.replace(first, **changes)
+            except (TypeError, ValueError):
+                raise ValueError(f"field {_path + f.name!r} does not stack: values such as {values[0]!r} and "
+                                 f"{next(v for v in values if v != values[0])!r}") from None
+    return dataclasses.replace(objs[0], **changes)
 
-    return stack(boats, "")
+
+def stack_boats(boats) -> Boat:
+    """One batched :class:`Boat` from N boats (:func:`stack_dataclasses`): a number that differs between
+    them becomes an ``(N,)`` array, a per-axis triple an ``(N, 3)`` array, differing names their tuple.
+    ``None`` fields (6-DOF extras) must be None in every boat or in none."""
+    return stack_dataclasses(boats)
 
 
 def broadcast_boat(boat: Boat, values: dict[str, Any]) -> Boat:
