@@ -63,6 +63,11 @@ def test_a_run_too_short_to_settle_is_not_steady_and_does_not_count():
     assert polar["speed"][0] == 0.0 and math.isnan(polar["delta_s"][0])
 
 
+def test_a_window_without_rows_is_refused():
+    with pytest.raises(ValueError, match="window"):
+        speed_polar(DEFAULT_BOAT, [5.0], [1.0], [0.5], options=dataclasses.replace(SERIAL, t_final=2.0, window=0.5))
+
+
 def test_processes_give_the_serial_result():
     args = (DEFAULT_BOAT, [4.0], np.radians([50.0, 120.0]), np.radians([30.0]))
     options = dataclasses.replace(SERIAL, t_final=10.0, window=2.5)
@@ -144,7 +149,7 @@ def test_polar_command_writes_its_files(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [["--tws", "-1"], ["--twa-step-deg", "x"], ["--sail-step-deg", "0"],
-                                  ["--boat", "missing.toml"], ["--workers", "0"]])
+                                  ["--boat", "missing.toml"], ["--workers", "0"], ["--t-final", "2"]])
 def test_polar_command_rejects_bad_values_with_status_2(tmp_path, argv, capsys):
     try:
         status = main(["polar", *argv, "--out", str(tmp_path)])

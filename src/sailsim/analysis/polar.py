@@ -145,8 +145,12 @@ def speed_polar(boat: Boat, tws, twa, sail, model: str = "3dof", options: PolarO
     ``tws``: true wind speeds (m/s, ``(m,)``); ``twa``: true wind angles (rad, ``(n,)``, from the bow,
     positive from port); ``sail``: sail-angle magnitudes ``|delta_s|`` (rad, ``(k,)``), or ``"optimal"``
     for the sail rule of section 4.2; ``model``: ``"3dof"``, ``"4dof"`` or ``"6dof"``.  ``progress(done,
-    total)`` is called as runs finish.  Runs are spread over ``options.workers`` processes.
+    total)`` is called as runs finish.  Runs are spread over ``options.workers`` processes.  A ``window``
+    outside ``[output_dt, t_final / 2]`` raises ValueError.
     """
+    if not options.output_dt <= options.window <= options.t_final / 2:
+        raise ValueError(f"window = {options.window!r} s: expected between output_dt = {options.output_dt!r} s and "
+                         f"t_final / 2 = {options.t_final / 2!r} s (two windows, each with a row)")
     tws = [float(x) for x in np.atleast_1d(tws)]
     twa = [float(x) for x in np.atleast_1d(twa)]
     sails = ["optimal"] if isinstance(sail, str) and sail == "optimal" else [float(x) for x in np.atleast_1d(sail)]

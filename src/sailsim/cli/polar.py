@@ -70,6 +70,10 @@ def run(args) -> int:
         raise InputError("command line", "--tws", args.tws, "wind speeds > 0 (m/s)")
     if args.workers is not None and args.workers < 1:
         raise InputError("command line", "--workers", args.workers, "an integer >= 1")
+    if args.t_final < 4 * PolarOptions.output_dt:
+        raise InputError("command line", "--t-final", args.t_final,
+                         f"at least {4 * PolarOptions.output_dt:g} s (judged on two quarters, rows every "
+                         f"{PolarOptions.output_dt:g} s)")
     boat = boat_of(args)
     twa = grid_deg(args.twa_step_deg, 180.0)
     sails = grid_deg(args.sail_step_deg, math.degrees(boat.limits.delta_s_max))

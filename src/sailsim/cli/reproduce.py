@@ -33,8 +33,10 @@ def _deg(angle: float) -> str:
     return "none" if math.isnan(angle) else f"{math.degrees(angle):.0f}"
 
 
-def summary(wall: float, options: PolarOptions, polar, optimal, metrics, files) -> str:
-    """The text of ``summary.md``."""
+def summary(wall: float, options: PolarOptions, polar, optimal, step, metrics, files) -> str:
+    """The text of ``summary.md``; ``step`` is the step response's scenario."""
+    control = step.control
+    reference = control.reference
     cases = polar.cases
     runs = len(cases["valid"])
     lines = [
@@ -62,8 +64,10 @@ def summary(wall: float, options: PolarOptions, polar, optimal, metrics, files) 
         f"heading not held {int(runs - cases['held'].sum())}. Head to wind the polar speed is "
         f"{float(polar['speed'][head].max()) if head.any() else math.nan:.3f} m/s.", "",
         "## Heading step response (Fig. 4)", "",
-        "Wind 5 m/s from North, reference 90 deg then 45 deg from 50 s, gains 4, 1.4, 2.5, 0.2, optimal sail; "
-        "the boat starts at rest on 90 deg. Settling: within 2 % of the step.", "",
+        f"True wind {step.wind.speed:g} m/s from {math.degrees(step.wind.direction):g} deg (0: North); reference "
+        + ", then ".join(f"{math.degrees(h):g} deg from {t:g} s" for t, h in zip(reference.times, reference.headings))
+        + f"; gains {control.k1:g}, {control.k2:g}, {control.k3:g}, {control.k4:g}; sail {control.sail}; the boat "
+        f"starts at {step.initial['u']:g} m/s on the first heading. Settling: within 2 % of the step.", "",
         *(f"- {line}" for line in describe(metrics)), "",
         "## Files", "",
         *(f"- `{Path(f).name}`" for f in files), "",
@@ -84,7 +88,8 @@ def run(args) -> int:
     sails = grid_deg(SAIL_STEP_DEG, math.degrees(boat.limits.delta_s_max))
     polar, optimal, polar_files = write_polars(out, boat, list(TWS), twa, sails, "3dof", options)
     path = out / "summary.md"
-    path.write_text(summary(time.monotonic() - start, options, polar, optimal, metrics, step_files + polar_files))
+    path.write_text(summary(time.monotonic() - start, options, polar, optimal, result.scenario, metrics,
+                               step_files + polar_files))
     print(path.read_text())
     print(f"wrote {path} and {len(step_files + polar_files)} files in {out}")
     return 0 if result.success else 1
