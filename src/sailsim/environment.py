@@ -81,10 +81,11 @@ def ornstein_uhlenbeck(rng: np.random.Generator, shape: tuple[int, ...], count: 
     ``dx = -x / tau dt + std sqrt(2 / tau) dW`` (mean 0, stationary standard deviation ``std``,
     correlation ``exp(-|s| / tau)``, ``tau = time_constant`` in s), sampled exactly:
     ``x_0 ~ N(0, std^2)``, ``x_{k+1} = a x_k + std sqrt(1 - a^2) xi_k`` with ``a = exp(-dt / tau)``
-    and ``xi_k`` independent standard normal draws of ``rng``.
+    and ``xi_k`` independent standard normal draws of ``rng``, drawn in time order (``xi_0`` for every
+    batch index first): a longer series extends a shorter one drawn from the same generator state.
     """
     a = math.exp(-dt / time_constant)
-    xi = rng.standard_normal(shape + (count,))
+    xi = np.moveaxis(rng.standard_normal((count,) + shape), 0, -1)
     x = np.empty_like(xi)
     x[..., 0] = std * xi[..., 0]
     for k in range(1, count):
@@ -100,14 +101,16 @@ def wind_series(wind, t_final: float, count: int | None = None) -> WindSeries:
     - constant: ``speed``, ``direction`` at 0 and 1 s (held after);
     - schedule: ``(speed, direction)`` at 0, then ``(speeds[i], directions[i])`` at ``times[i]``;
     - gusty: ``speed + g``, clipped at 0, and ``direction + s`` at ``k grid_dt`` up to past ``t_final``,
-      ``g`` and ``s`` :func:`ornstein_uhlenbeck` processes drawn in that order from ``seed``.
+      ``g`` and ``s`` :func:`ornstein_uhlenbeck` processes drawn from two independent streams spawned
+      from ``seed`` (:meth:`numpy.random.SeedSequence.spawn`): the wind up to some time does not depend
+      on ``t_final``.
     """
     shape = () if count is None else (count,)
     if wind.model == "gusty":
         k = math.ceil(t_final / wind.grid_dt) + 2
-        rng = np.random.default_rng(wind.seed)
-        gust = ornstein_uhlenbeck(rng, shape, k, wind.grid_dt, wind.gust_std, wind.gust_time_constant)
-        shift = ornstein_uhlenbeck(rng, shape, k, wind.grid_dt, wind.shift_std, wind.shift_time_constant)
+        gusts, shifts = (np.random.default_rng(s) for s in np.random.SeedSequence(wind.seed).spawn(2))
+        gust = ornstein_uhlenbeck(gusts, shape, k, wind.grid_dt, wind.gust_std, wind.gust_time_constant)
+        shift = ornstein_uhlenbeck(shifts, shape, k, wind.grid_dt, wind.shift_std, wind.shift_time_constant)
         return WindSeries(wind.grid_dt * np.arange(k), np.maximum(wind.speed + gust, 0.0), wind.direction + shift)
     if wind.model == "schedule":
         times, speed, direction = (0.0, *wind.times), (wind.speed, *wind.speeds), (wind.direction, *wind.directions)

@@ -85,6 +85,10 @@ def initial_state(observation: Observation) -> GuidanceState:
     return GuidanceState(0, REACH, _side(wrap_angle(o.psi - o.wind_direction)), 0.0, o.psi, (o.north, o.west))
 
 
+def _distance(mark, o: Observation) -> float:
+    return math.hypot(mark[0] - o.north, mark[1] - o.west)
+
+
 def _course(mission, origin, target, o: Observation) -> float:
     """Bearing of ``target`` from the boat, or with ``lookahead > 0`` the line-of-sight course
     ``chi = chi_leg - atan(e / lookahead)`` onto the leg ``origin -> target`` (``e``: the boat's offset
@@ -118,15 +122,13 @@ def guide(mission, state: GuidanceState, o: Observation, dt: float) -> GuidanceS
 
     marks, last = mission.waypoints, len(mission.waypoints) - 1
     index, origin = state.index, state.origin
-    if index <= last and not (mission.station_keeping and index == last):
-        if math.hypot(marks[index][0] - o.north, marks[index][1] - o.west) < mission.radius:
-            index, origin = index + 1, marks[index]
-    if index > last:
+    keep_last = mission.station_keeping and index == last
+    if index <= last and not keep_last and _distance(marks[index], o) < mission.radius:
+        index, origin = index + 1, marks[index]
+    if index > last or (keep_last and _distance(marks[last], o) < mission.radius):
         return state._replace(index=index, mode=HOLD, origin=origin)
     target = marks[index]
     across = -(target[0] - o.north) * math.sin(theta) + (target[1] - o.west) * math.cos(theta)  # L, m
-    if mission.station_keeping and index == last and math.hypot(target[0] - o.north, target[1] - o.west) < mission.radius:
-        return state._replace(index=index, mode=HOLD, origin=origin)
     chi = _course(mission, origin, target, o)
     relative = float(wrap_angle(chi - theta))
     side = state.side
