@@ -118,7 +118,7 @@ def heading_commands(control, boat, environment, kinematics, wind, current, t, p
     through_water = kin.v - to_body(kin.R, current)
     speed = xp.sqrt(through_water[..., 0] ** 2 + through_water[..., 1] ** 2)
     delta_r, saturated = rudder_allocation(law.u, speed, boat, environment.rho_water)
-    if control.sail == "optimal":
+    if isinstance(control.sail, str):  # "optimal"; else a fixed angle, a float or per-boat array
         delta_s = optimal_sail_angle(kin.v - to_body(kin.R, wind), boat.sail, environment.rho_air,
                                      boat.limits.delta_s_max)
     else:

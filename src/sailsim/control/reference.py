@@ -19,14 +19,20 @@ __all__ = ["heading_reference", "reference_breakpoints", "TimedReference"]
 
 
 def heading_reference(reference, t):
-    """``(psi_r, psi_r_dot, psi_r_ddot)`` at time ``t`` (s; a float or an array ``(...)``): rad, rad/s, rad/s^2."""
+    """``(psi_r, psi_r_dot, psi_r_ddot)`` at time ``t`` (s): rad, rad/s, rad/s^2.
+
+    ``t`` a float or an array ``(...)``; or, for N boats at one time ``t``, the reference's fields per
+    boat (batch-first): ``times`` and ``headings`` ``(N, k)``, ``rate`` and ``ramp_start`` ``(N,)``.
+    """
     xp = namespace(t)
     t = xp.asarray(t, dtype=xp.float64)
     times = xp.asarray(reference.times, dtype=xp.float64)
     headings = xp.asarray(reference.headings, dtype=xp.float64)
-    index = xp.clip(xp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 1)
+    index = xp.count_nonzero(t[..., None] >= times[..., 1:], axis=-1)  # i, as times increase
+    chosen = xp.arange(headings.shape[-1]) == index[..., None]
     ramping = t >= reference.ramp_start
-    psi_r = xp.take(headings, index) + reference.rate * xp.where(ramping, t - reference.ramp_start, 0.0)
+    psi_r = (xp.sum(xp.where(chosen, headings, 0.0), axis=-1)
+             + reference.rate * xp.where(ramping, t - reference.ramp_start, 0.0))
     return psi_r, xp.where(ramping, reference.rate, 0.0), xp.zeros_like(t)
 
 

@@ -1,0 +1,112 @@
+"""Many scenarios in one batched run: :func:`simulate_scenarios`.
+
+N :class:`sailsim.scenario.Scenario` s that differ only in numbers (boat, environment, wind, current,
+initial state, gains, references, held angles, actuator constants) become one call of the batched
+engine (:func:`sailsim.sim.batch.simulate_batch`, or its JAX twin): every field that differs between
+them is stacked into a per-boat array (:func:`sailsim.sim.batch.stack_dataclasses`).  What must be
+shared is :func:`batch_key`; what the engine cannot run at all is :func:`unbatchable`.
+
+The engine takes fixed RK4 steps ``dt`` and keeps only summaries, so each scenario's ``[solver]`` and
+``output_dt`` are not used.  A heading controller runs as :class:`sailsim.control.batched.BatchedHeadingController`:
+at its sample rate with ``sampling = f`` (the single-boat sampled run, to the integration error), and,
+with ``sampling = "continuous"``, sampled at every step ``dt``: the engine's approximation of the
+continuous law (``c_hat`` integrated by forward Euler at ``dt``, commands held over one step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control.batched import BatchedHeadingController
+from ..models import get_model
+from ..physics.frames import wind_velocity
+from .batch import BatchResult, simulate_batch, stack_boats, stack_dataclasses
+
+__all__ = ["BACKENDS", "unbatchable", "batch_key", "simulate_scenarios"]
+
+#: ``backend`` -> the engine that runs the batch.
+BACKENDS = ("numpy", "jax")
+
+
+def _multiple(value: float, dt: float) -> bool:
+    return abs(value / dt - round(value / dt)) < 1e-9 and round(value / dt) >= 1
+
+
+def unbatchable(scenario, dt: float) -> str | None:
+    """Why the batched engine with step ``dt`` (s) cannot run ``scenario``, or None when it can."""
+    if scenario.mission is not None:
+        return "a mission (its guidance runs on the single-boat path only)"
+    for name in ("wind", "current"):
+        model = getattr(scenario, name).model
+        if model != "constant":
+            return f"a time-varying {name} (model {model!r})"
+    if not _multiple(scenario.t_final, dt):
+        return f"t_final = {scenario.t_final!r} s is not a multiple of dt = {dt!r} s"
+    control = scenario.control
+    if control.mode == "heading" and control.sampling != "continuous" and not _multiple(1.0 / control.sampling, dt):
+        return f"the sample period 1 / {control.sampling!r} Hz is not a multiple of dt = {dt!r} s"
+    return None
+
+
+def _servo_angles_given(scenario) -> bool:
+    """Whether the run starts from given servo angles (a resolved scenario always has them), else from
+    the first commands."""
+    return scenario.actuators.kind == "servo" and "delta_s" in scenario.initial and "delta_r" in scenario.initial
+
+
+def batch_key(scenario) -> tuple:
+    """What scenarios run in one batch must share: model, force mode, actuator kind (and whether the
+    servo angles start given), duration, control mode and sampling, sail rule kind and the reference's
+    length.  Equal keys: one batch."""
+    control = scenario.control
+    heading = control.mode == "heading"
+    return (scenario.model, scenario.forces, scenario.actuators.kind, _servo_angles_given(scenario),
+            scenario.t_final, control.mode, heading and control.sampling, heading and control.sail == "optimal",
+            heading and len(control.reference.times))
+
+
+def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", mean_columns=("speed",),
+                       mean_window: float | None = None) -> BatchResult:
+    """Run the N ``scenarios`` (of one :func:`batch_key`, none :func:`unbatchable`) as one batch.
+
+    ``dt``: the fixed RK4 step (s); ``backend``: ``"numpy"`` or ``"jax"``
+    (:func:`sailsim.sim.jax_backend.simulate_batch_jax`); ``mean_columns`` (see
+    :func:`sailsim.sim.simulate_batch`) averaged over the last ``mean_window`` seconds (default: the
+    last quarter of ``t_final``, rounded to whole steps).  Returns the :class:`BatchResult`, boat ``i``
+    the scenario ``i``; its ``history`` is empty (summaries only).
+    """
+    scenarios = list(scenarios)
+    first = scenarios[0]
+    for scenario in scenarios:
+        reason = unbatchable(scenario, dt)
+        if reason:
+            raise ValueError(f"the batched engine cannot run a scenario with {reason}")
+        if batch_key(scenario) != batch_key(first):
+            raise ValueError(f"scenarios of different batch keys {batch_key(first)} and {batch_key(scenario)}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+    model = get_model(first.model)
+    names = model.state_names + (("delta_s", "delta_r") if _servo_angles_given(first) else ())
+    state0 = np.array([[s.initial.get(name, 0.0) for name in names] for s in scenarios])
+    boat = stack_boats([s.boat for s in scenarios])
+    environment, actuators, wind, current, control = (
+        stack_dataclasses([getattr(s, name) for s in scenarios])
+        for name in ("environment", "actuators", "wind", "current", "control"))
+    wind = wind_velocity(wind.speed, wind.direction)
+    velocity = np.asarray(current.velocity, dtype=float)
+    current = np.concatenate([velocity, np.zeros(velocity.shape[:-1] + (1,))], axis=-1)
+    options = {}
+    if control.mode == "heading":
+        options["controller"] = BatchedHeadingController(control, boat, environment, first.model, wind, current)
+        options["control_period"] = dt if first.control.sampling == "continuous" else 1.0 / first.control.sampling
+    else:
+        options.update(delta_s=control.delta_s, delta_r=control.delta_r)
+    if mean_window is None:
+        mean_window = dt * max(1, round(first.t_final / 4.0 / dt))
+    if backend == "jax":
+        from .jax_backend import simulate_batch_jax as run
+    else:
+        run = simulate_batch
+    return run(model, boat, state0, t_final=first.t_final, dt=dt, environment=environment, wind=wind,
+               current=current, actuators=actuators, exact=first.forces == "exact",
+               mean_window=mean_window, mean_columns=mean_columns, **options)
