@@ -11,12 +11,12 @@ import argparse
 import sys
 
 from ..io import InputError
-from . import polar, reproduce, simulate, step_response
+from . import polar, reproduce, simulate, step_response, sweep
 
 __all__ = ["main"]
 
 #: The subcommand modules, in the order ``sailsim --help`` lists them.
-COMMANDS = [simulate, step_response, polar, reproduce]
+COMMANDS = [simulate, step_response, polar, reproduce, sweep]
 
 
 class UsageError(Exception):

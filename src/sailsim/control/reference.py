@@ -24,7 +24,7 @@ def heading_reference(reference, t):
     ``t`` a float or an array ``(...)``; or, for N boats at one time ``t``, the reference's fields per
     boat (batch-first): ``times`` and ``headings`` ``(N, k)``, ``rate`` and ``ramp_start`` ``(N,)``.
     """
-    xp = namespace(t)
+    xp = namespace(t, reference.times, reference.headings, reference.rate, reference.ramp_start)
     t = xp.asarray(t, dtype=xp.float64)
     times = xp.asarray(reference.times, dtype=xp.float64)
     headings = xp.asarray(reference.headings, dtype=xp.float64)

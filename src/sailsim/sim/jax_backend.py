@@ -41,11 +41,15 @@ _DATA = ("boat", "environment", "wind", "current", "controller", "actuators")
 def _split(obj, leaves: list):
     """The skeleton of ``obj`` (hashable), its numbers and arrays appended to ``leaves``.
 
-    Numbers (not bools) and arrays are leaves; tuples, dataclasses and objects with attributes (a
-    controller) are walked; anything else (strings, None, functions) is kept in the skeleton as is.
+    Numbers (not bools) and arrays are leaves, a tuple of numbers one array leaf; other tuples,
+    dataclasses and objects with attributes (a controller) are walked; anything else (strings, None,
+    functions) is kept in the skeleton as is.
     """
     if isinstance(obj, (int, float, np.ndarray, np.generic)) and not isinstance(obj, bool):
         leaves.append(obj)
+        return None
+    if isinstance(obj, tuple) and obj and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in obj):
+        leaves.append(np.asarray(obj, dtype=float))
         return None
     if isinstance(obj, tuple):
         return type(obj), tuple(_split(x, leaves) for x in obj)

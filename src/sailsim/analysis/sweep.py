@@ -1,0 +1,378 @@
+"""Parameter sweeps: a base scenario and axes over its fields, their product run in batches, resumable.
+
+A sweep file (TOML) names a base scenario and one ``[[axis]]`` table per swept field::
+
+    base = "scenario.toml"        # relative to this file
+    dt = 0.05                     # optional: the batched engine's RK4 step, s (default 0.05)
+    [[axis]]
+    field = "wind.direction"      # any scenario field, dotted: "boat.hull.m", "control.k1", "initial.u"
+    values = [0.0, 0.5, 1.0]      # or: start, stop, num (evenly spaced, both ends included)
+    [[axis]]                      #     or: low, high, num, seed (num uniform draws)
+    field = "wind.speed"
+    values = [3.0, 5.0]
+
+The cases are the product of the axes, case 0 first, the last axis varying fastest.  Each case is the
+base scenario, resolved (every default written, the boat inline), with its fields replaced and read back
+through :func:`sailsim.io.scenario_from_dict`, so a bad field or value is an :class:`sailsim.io.InputError`
+naming the sweep file, the field, the value and its unit.  Every value of every axis is checked when the
+sweep is loaded.
+
+Cases run in chunks of ``chunk_size`` consecutive cases; in a chunk, the cases of equal
+:func:`sailsim.sim.scenarios.batch_key` run as one batch of the fixed-step engine (RK4, step ``dt``,
+summaries only; a continuous heading controller is sampled at every step), the others one by one with
+:func:`sailsim.sim.simulate` (missions, time-varying wind or current, durations or sample periods that
+are not multiples of ``dt``): :class:`SweepReport` says how many and why.
+
+Results: ``DIR/results.csv``, one row per case, rows appended (and synced to disk) as chunks finish:
+``case``, the swept values (each column named by its dotted field), ``final_speed`` (speed over ground
+at ``t_final``, m/s), ``mean_speed`` (its mean over the last quarter of the run, m/s),
+``final_heading_error`` (``psi - psi_r`` at ``t_final`` wrapped to ``[-pi, pi)``, rad; NaN where no heading
+is held) and ``success`` (1, or 0 where the run failed: a non-finite state or a solver failure).
+
+Resuming: ``DIR/sweep.json`` records the sweep's digest (of the resolved base scenario, the axes' values
+and ``dt``), the chunk size, the backend, the chunks done and the length of ``results.csv`` after them;
+it is replaced atomically after each chunk.  A rerun on the same ``DIR`` truncates ``results.csv`` to
+that length (dropping the rows of a chunk cut short) and goes on with the next chunk, so an
+interrupted and resumed sweep writes the file an uninterrupted one writes.  A changed sweep (digest),
+chunk size or backend is refused: remove ``DIR`` to start again.  ``DIR/sweep.lock`` keeps a second
+process off the same ``DIR`` while one runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import hashlib
+import io as _io
+import json
+import math
+import os
+import tomllib
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..control.reference import heading_reference
+from ..io import MISSING, InputError, load_scenario, scenario_from_dict, scenario_to_toml
+from ..physics.frames import wrap_angle
+from ..sim import simulate, simulate_scenarios
+from ..sim.diagnostics import diagnostics
+from ..sim.scenarios import BACKENDS, batch_key, unbatchable
+
+__all__ = ["DEFAULT_DT", "DEFAULT_CHUNK_SIZE", "SUMMARY_COLUMNS", "Axis", "Sweep", "SweepReport", "load_sweep",
+           "case_scenario", "run_sweep"]
+
+#: The batched engine's step (s) unless the sweep file sets ``dt``.
+DEFAULT_DT = 0.05
+#: Cases per chunk unless asked otherwise.
+DEFAULT_CHUNK_SIZE = 1000
+#: The figures of each case, after the swept values.
+SUMMARY_COLUMNS = ("final_speed", "mean_speed", "final_heading_error", "success")
+
+_SOURCES = {"values": ("values",), "start": ("start", "stop", "num"), "low": ("low", "high", "num", "seed")}
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept field: its dotted name and its values (as TOML gives them: numbers, strings, arrays)."""
+
+    field: str
+    values: tuple
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A loaded sweep: its file, the resolved base scenario (as a TOML table), the axes and ``dt`` (s)."""
+
+    path: Path
+    base: dict
+    axes: tuple[Axis, ...]
+    dt: float
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(axis.values) for axis in self.axes)
+
+    def __len__(self) -> int:
+        return math.prod(self.shape)
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of what the results depend on: the resolved base, the axes and ``dt``."""
+        text = json.dumps([self.base, [[a.field, list(a.values)] for a in self.axes], self.dt], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What :func:`run_sweep` did: ``cases`` in ``chunks``, of which ``skipped`` were done before; of the
+    cases run now, ``batched`` in the batched engine, ``single`` (reason -> count) one by one, and
+    ``failed`` the runs that failed (``success = 0``)."""
+
+    cases: int
+    chunks: int
+    skipped: int
+    batched: int
+    single: dict[str, int]
+    failed: int
+
+
+# ---------------------------------------------------------------------------------------------- loading
+
+
+def _number(value: Any, file: str, path: str, integer: bool = False, low: float = -math.inf) -> float:
+    """``value`` if it is a finite number (an integer if asked) ``>= low``, else an :class:`InputError`."""
+    kinds = (int,) if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kinds) or not math.isfinite(value) or value < low:
+        words = "an integer" if integer else "a finite number"
+        raise InputError(file, path, value, words + (f" >= {low:g}" if low > -math.inf else ""))
+    return value
+
+
+def _axis_values(table: dict, file: str, path: str) -> tuple:
+    """The values of one ``[[axis]]`` table: ``values``, ``start/stop/num`` or ``low/high/num/seed``."""
+    known = ("field", "values", "start", "stop", "num", "low", "high", "seed")
+    for key in table:
+        if key not in known:
+            raise InputError(file, f"{path}.{key}", table[key], "one of the keys " + ", ".join(known),
+                             problem=f"unknown key '{path}.{key}'")
+    sources = [keys for first, keys in _SOURCES.items() if first in table]
+    if len(sources) != 1 or table.keys() - {"field", *sources[0]}:
+        raise InputError(file, problem=f"table [{path}]", expected="field and one of: values = [...]; "
+                                                                  "start, stop, num; low, high, num, seed")
+    keys = sources[0]
+    for key in keys:
+        if key not in table:
+            raise InputError(file, f"{path}.{key}", MISSING, f"a number, with {', '.join(keys)}")
+    if keys == ("values",):
+        values = table["values"]
+        if not isinstance(values, list) or not values:
+            raise InputError(file, f"{path}.values", values, "a non-empty array of the field's values")
+        return tuple(values)
+    num = int(_number(table["num"], file, f"{path}.num", integer=True, low=1))
+    a, b = (float(_number(table[k], file, f"{path}.{k}")) for k in keys[:2])
+    if keys[0] == "start":
+        return tuple(float(x) for x in np.linspace(a, b, num))
+    seed = int(_number(table["seed"], file, f"{path}.seed", integer=True, low=0))
+    return tuple(float(x) for x in np.random.default_rng(seed).uniform(a, b, num))
+
+
+def _replaced(table: dict, field: str, value: Any, file: str, path: str) -> dict:
+    """``table`` with its dotted ``field`` set to ``value`` (the tables on the way copied, not changed);
+    ``path`` names the field's key in the sweep file for errors."""
+    keys = field.split(".")
+
+    def put(inner: dict, depth: int) -> dict:
+        key = keys[depth]
+        if depth == len(keys) - 1:
+            return {**inner, key: value}
+        below = inner.get(key, {})
+        if not isinstance(below, dict):
+            raise InputError(file, path, field, f"a dotted scenario field ({'.'.join(keys[:depth + 1])!r} is "
+                                                "not a table)")
+        return {**inner, key: put(below, depth + 1)}
+
+    return put(table, 0)
+
+
+def _scenario(base: dict, axes, values, file: str, base_dir: Path):
+    """The scenario of ``base`` (a resolved scenario table) with the fields of ``axes`` set to ``values``."""
+    table = base
+    for i, (axis, value) in enumerate(zip(axes, values)):
+        table = _replaced(table, axis.field, value, file, f"axis[{i}].field")
+    return scenario_from_dict(table, file, base_dir)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """The sweep of a sweep file (module docstring), its base scenario loaded and every axis value checked.
+
+    Errors in the sweep file (and in each axis value) raise :class:`InputError` naming the sweep file;
+    errors in the base scenario name the base file.
+    """
+    path = Path(path)
+    file = str(path)
+    if not path.is_file():
+        raise InputError(path, problem="file does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise InputError(path, problem=f"invalid TOML: {err}") from None
+    unknown = sorted(data.keys() - {"base", "dt", "axis"})
+    if unknown:
+        raise InputError(file, unknown[0], data[unknown[0]], "one of the keys base, dt, axis",
+                         problem=f"unknown key '{unknown[0]}'")
+    if not isinstance(data.get("base"), str):
+        raise InputError(file, "base", data.get("base", MISSING), "the path of the base scenario, relative to "
+                                                                   "this file")
+    dt = data.get("dt", DEFAULT_DT)
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0.0):
+        raise InputError(file, "dt", dt, "a finite number > 0 (s)")
+    tables = data.get("axis", MISSING)
+    if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
+        raise InputError(file, "axis", tables, "one or more [[axis]] tables")
+    if not (path.parent / data["base"]).is_file():
+        raise InputError(file, "base", data["base"], f"the path of an existing scenario file, relative to "
+                                                     f"{path.parent}")
+    base = tomllib.loads(scenario_to_toml(load_scenario(path.parent / data["base"])))
+    axes = []
+    for i, table in enumerate(tables):
+        field = table.get("field")
+        if not isinstance(field, str) or not field or field in {a.field for a in axes}:
+            raise InputError(file, f"axis[{i}].field", MISSING if field is None else field,
+                             "a dotted scenario field, e.g. \"wind.speed\", not swept by another axis")
+        axes.append(Axis(field, _axis_values(table, file, f"axis[{i}]")))
+        for value in axes[-1].values:  # each value alone on the base: the field's own check, unit and range
+            _scenario(base, axes[-1:], (value,), file, path.parent)
+    return Sweep(path=path, base=base, axes=tuple(axes), dt=float(dt))
+
+
+def case_scenario(sweep: Sweep, index: int):
+    """The scenario of case ``index`` (``0 <= index < len(sweep)``, the last axis varying fastest)."""
+    digits = np.unravel_index(index, sweep.shape)
+    values = [axis.values[d] for axis, d in zip(sweep.axes, digits)]
+    return _scenario(sweep.base, sweep.axes, values, str(sweep.path), sweep.path.parent), values
+
+
+# ---------------------------------------------------------------------------------------------- running
+
+
+def _cell(value: Any) -> str:
+    """A CSV cell: floats by ``repr`` (exact), strings as they are, anything else as JSON."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        return json.dumps(value)
+    return value if isinstance(value, str) else repr(value)
+
+
+def _single_summary(scenario) -> tuple[float, float, float, bool]:
+    """``final_speed, mean_speed, final_heading_error, success`` of a run of :func:`sailsim.sim.simulate`."""
+    result = simulate(scenario)
+    t, speed = result.t, result["speed"]
+    last = t >= 0.75 * scenario.t_final - 1e-9
+    error = float(wrap_angle(result["psi"][-1] - result["psi_ref"][-1])) if "psi_ref" in result.names else math.nan
+    return float(speed[-1]), float(np.mean(speed[last])), error, result.success
+
+
+def _batch_summaries(scenarios, dt: float, backend: str) -> list[tuple[float, float, float, bool]]:
+    """The same figures for scenarios of one batch key, run as one batch."""
+    batch = simulate_scenarios(scenarios, dt=dt, backend=backend)
+    final_speed = diagnostics(batch.model, batch.final, batch.wind, batch.current)["speed"]
+    rows = []
+    for k, scenario in enumerate(scenarios):
+        error = math.nan
+        if scenario.control.mode == "heading":
+            psi_r = heading_reference(scenario.control.reference, scenario.t_final)[0]
+            error = float(wrap_angle(batch.final[k, 2] - psi_r))
+        rows.append((float(final_speed[k]), float(batch.means["speed"][k]), error, bool(batch.success[k])))
+    return rows
+
+
+def _run_chunk(sweep: Sweep, indices: range, backend: str, single: Counter) -> list[list[str]]:
+    """The result rows of the cases ``indices``, in order; counts the cases run one by one in ``single``."""
+    cases = [case_scenario(sweep, i) for i in indices]
+    summaries: dict[int, tuple] = {}
+    groups: dict[tuple, list[int]] = {}
+    for k, (scenario, _) in enumerate(cases):
+        reason = unbatchable(scenario, sweep.dt)
+        if reason:
+            single[reason] += 1
+            summaries[k] = _single_summary(scenario)
+        else:
+            groups.setdefault(batch_key(scenario), []).append(k)
+    for members in groups.values():
+        summaries.update(zip(members, _batch_summaries([cases[k][0] for k in members], sweep.dt, backend)))
+    rows = []
+    for k, i in enumerate(indices):
+        final_speed, mean_speed, error, success = summaries[k]
+        rows.append([str(i), *map(_cell, cases[k][1]), repr(final_speed), repr(mean_speed), repr(error),
+                     str(int(success))])
+    return rows
+
+
+def _csv(rows) -> bytes:
+    text = _io.StringIO()
+    csv.writer(text, lineterminator="\n").writerows(rows)
+    return text.getvalue().encode()
+
+
+def _write_json(path: Path, data: dict) -> None:
+    """Replace ``path`` by ``data`` atomically (a synced temporary file renamed over it)."""
+    temporary = path.with_suffix(".tmp")
+    with temporary.open("w") as handle:
+        json.dump(data, handle, indent=1)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+
+
+def _start(sweep: Sweep, out: Path, chunk_size: int | None, backend: str | None) -> dict:
+    """The manifest to go on from: the stored one (checked against this sweep) or a new one, with
+    ``results.csv`` truncated to its rows or started with its header."""
+    manifest_path, results = out / "sweep.json", out / "results.csv"
+    if manifest_path.is_file():
+        manifest = json.loads(manifest_path.read_text())
+        if manifest["digest"] != sweep.digest:
+            raise InputError(manifest_path, problem=f"holds the results of another sweep (the sweep file or its "
+                                                    f"base scenario changed): remove {out} or choose another --out")
+        for key, given in (("chunk_size", chunk_size), ("backend", backend)):
+            if given is not None and given != manifest[key]:
+                raise InputError(manifest_path, key, given, f"{manifest[key]!r}, that of the run to resume "
+                                                            f"(or remove {out} to start again)")
+        os.truncate(results, manifest["results_bytes"])
+        return manifest
+    if results.exists():
+        raise InputError(results, problem=f"exists without {manifest_path.name}: remove it or choose another --out")
+    header = _csv([["case", *(a.field for a in sweep.axes), *SUMMARY_COLUMNS]])
+    results.write_bytes(header)
+    manifest = {"sweep": str(sweep.path), "digest": sweep.digest, "cases": len(sweep),
+                "chunk_size": chunk_size or DEFAULT_CHUNK_SIZE, "backend": backend or "numpy", "dt": sweep.dt,
+                "chunks_done": 0, "results_bytes": len(header)}
+    _write_json(manifest_path, manifest)
+    return manifest
+
+
+def run_sweep(sweep: Sweep, out: str | Path, *, chunk_size: int | None = None, backend: str | None = None,
+              progress: Callable[[int, int], None] | None = None) -> SweepReport:
+    """Run ``sweep`` into the directory ``out`` (module docstring), resuming a run found there.
+
+    ``chunk_size`` (cases per chunk, default :data:`DEFAULT_CHUNK_SIZE`) and ``backend`` (``"numpy"``
+    or ``"jax"``, default ``"numpy"``) default to those of the run being resumed.  ``progress(done,
+    total)`` is called with the number of cases done, at the start and after each chunk.
+    """
+    if chunk_size is not None and chunk_size < 1:
+        raise ValueError(f"chunk_size = {chunk_size!r}: expected an integer >= 1")
+    if backend is not None and backend not in BACKENDS:
+        raise ValueError(f"backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "sweep.lock").open("w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(out, problem="another sweep is running into this directory") from None
+        manifest = _start(sweep, out, chunk_size, backend)
+        size, total = manifest["chunk_size"], len(sweep)
+        chunks = math.ceil(total / size)
+        skipped = manifest["chunks_done"]
+        single: Counter = Counter()
+        failed = 0
+        if progress:
+            progress(min(skipped * size, total), total)
+        for chunk in range(skipped, chunks):
+            indices = range(chunk * size, min((chunk + 1) * size, total))
+            rows = _run_chunk(sweep, indices, manifest["backend"], single)
+            failed += sum(row[-1] == "0" for row in rows)
+            rows = _csv(rows)
+            with (out / "results.csv").open("ab") as handle:
+                handle.write(rows)
+                handle.flush()
+                os.fsync(handle.fileno())
+            manifest = {**manifest, "chunks_done": chunk + 1, "results_bytes": manifest["results_bytes"] + len(rows)}
+            _write_json(out / "sweep.json", manifest)
+            if progress:
+                progress(indices.stop, total)
+    run_now = total - min(skipped * size, total)
+    return SweepReport(cases=total, chunks=chunks, skipped=skipped, batched=run_now - sum(single.values()),
+                       single=dict(single), failed=failed)

@@ -1,0 +1,165 @@
+"""``sailsim sweep``: cases from axes, batched and single-boat runs, resuming after an interruption,
+refusing a changed sweep, and one-line errors for bad sweep files."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sailsim.analysis.sweep import case_scenario, load_sweep, run_sweep
+from sailsim.cli import main
+from sailsim.io import InputError
+from sailsim.sim import simulate
+
+BASE = """
+t_final = 10.0
+[boat]
+preset = "default"
+[wind]
+speed = 5.0
+direction = 0.0
+[initial]
+psi = 1.0
+u = 1.0
+[control]
+mode = "heading"
+sampling = 10.0
+[control.reference]
+times = [0.0, 4.0]
+headings = [1.5, 1.0]
+"""
+
+AXES = """
+[[axis]]
+field = "wind.model"
+values = ["constant", "gusty"]
+[[axis]]
+field = "wind.direction"
+start = -0.3
+stop = 0.3
+num = 3
+[[axis]]
+field = "control.k1"
+low = 2.0
+high = 6.0
+num = 2
+seed = 7
+"""
+
+
+def write_sweep(folder: Path, axes: str = AXES, header: str = 'base = "base.toml"\n') -> Path:
+    (folder / "base.toml").write_text(BASE)
+    path = folder / "sweep.toml"
+    path.write_text(header + axes)
+    return path
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as handle:
+        return list(csv.DictReader(handle))
+
+
+class Interrupt(Exception):
+    """Raised by the progress hook: a crash after the first chunk."""
+
+
+def test_an_interrupted_sweep_resumed_writes_the_file_of_an_uninterrupted_one(tmp_path):
+    """12 cases in chunks of 5: the gusty ones run one by one with simulate(), the others batched.  A run
+    cut after its first chunk, with half a row of the next written before the crash, then resumed, gives
+    the uninterrupted run's results.csv byte for byte."""
+    sweep = load_sweep(write_sweep(tmp_path))
+    whole = run_sweep(sweep, tmp_path / "whole", chunk_size=5)
+    assert (whole.cases, whole.chunks, whole.skipped, whole.batched, whole.failed) == (12, 3, 0, 6, 0)
+    assert whole.single == {"a time-varying wind (model 'gusty')": 6}
+
+    def crash(done, total):
+        if done:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_sweep(sweep, tmp_path / "cut", chunk_size=5, progress=crash)
+    results = tmp_path / "cut" / "results.csv"
+    assert len(rows(results)) == 5
+    with results.open("a") as handle:
+        handle.write("5,constant,0.0,")  # the crash came in the middle of the next chunk's rows
+    resumed = run_sweep(sweep, tmp_path / "cut")
+    assert (resumed.skipped, resumed.batched, sum(resumed.single.values())) == (1, 1, 6)
+    assert results.read_bytes() == (tmp_path / "whole" / "results.csv").read_bytes()
+    assert run_sweep(sweep, tmp_path / "cut").skipped == 3  # all done: nothing runs again
+
+    table = rows(results)
+    assert list(table[0]) == ["case", "wind.model", "wind.direction", "control.k1", "final_speed", "mean_speed",
+                              "final_heading_error", "success"]
+    assert [r["case"] for r in table] == [str(i) for i in range(12)]
+    assert [float(r["wind.direction"]) for r in table[:6]] == [-0.3, -0.3, 0.0, 0.0, 0.3, 0.3]
+    assert all(r["success"] == "1" for r in table)
+    # a batched row against simulate() of its case (RK45 at the scenario's rtol 1e-3): the same run
+    scenario, values = case_scenario(sweep, 2)
+    assert values[:2] == ["constant", 0.0]
+    single = simulate(scenario)
+    assert float(table[2]["final_speed"]) == pytest.approx(single["speed"][-1], rel=2e-3)
+    error = math.remainder(single["psi"][-1] - 1.0, 2 * math.pi)
+    assert float(table[2]["final_heading_error"]) == pytest.approx(error, abs=2e-3)
+
+
+def test_a_changed_sweep_or_chunk_size_is_refused_on_resume(tmp_path):
+    path = write_sweep(tmp_path, '[[axis]]\nfield = "control.k1"\nvalues = [3.0, 4.0]\n')
+    run_sweep(load_sweep(path), tmp_path / "out", chunk_size=1)
+    with pytest.raises(InputError, match="field 'chunk_size' = 2: expected 1"):
+        run_sweep(load_sweep(path), tmp_path / "out", chunk_size=2)
+    path.write_text('base = "base.toml"\n[[axis]]\nfield = "control.k1"\nvalues = [3.0, 5.0]\n')
+    with pytest.raises(InputError, match="holds the results of another sweep"):
+        run_sweep(load_sweep(path), tmp_path / "out")
+
+
+@pytest.mark.parametrize("axes, message", [
+    ('[[axis]]\nfield = "wind.speed"\nvalues = [3.0, -1.0]\n',
+     "sweep.toml: field 'wind.speed' = -1.0: expected a finite number >= 0 (m/s)"),
+    ('[[axis]]\nfield = "boat.hull.m11"\nstart = 30.0\nstop = -10.0\nnum = 3\n',
+     "sweep.toml: field 'boat.hull.m11' = -10.0: expected a finite number > 0 (kg)"),
+    ('[[axis]]\nfield = "wind.sped"\nvalues = [3.0]\n', "sweep.toml: unknown key 'wind.sped'"),
+    ('[[axis]]\nfield = "initial.phi"\nvalues = [0.1]\n', "sweep.toml: unknown key 'initial.phi'"),
+    ('[[axis]]\nfield = "wind.speed.gust"\nvalues = [3.0]\n', "'wind.speed' is not a table"),
+    ('[[axis]]\nfield = "control.k1"\nlow = 1.0\nhigh = 2.0\nnum = 3\n', "field 'axis[0].seed' = missing"),
+    ('[[axis]]\nfield = "control.k1"\nvalues = []\n', "field 'axis[0].values' = []: expected a non-empty array"),
+    ('[[axis]]\nfield = "control.k1"\nvalues = [1.0]\n[[axis]]\nfield = "control.k1"\nvalues = [2.0]\n',
+     "field 'axis[1].field' = 'control.k1'"),
+    ("", "field 'axis' = missing: expected one or more [[axis]] tables"),
+])
+def test_bad_sweep_input_is_one_line_naming_file_field_value_and_unit(tmp_path, capsys, axes, message):
+    path = write_sweep(tmp_path, axes)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sailsim: error: ") and message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_base_is_named_by_its_own_file(tmp_path):
+    path = write_sweep(tmp_path, '[[axis]]\nfield = "control.k1"\nvalues = [3.0]\n')
+    (tmp_path / "base.toml").write_text(BASE.replace("speed = 5.0", "speed = -5.0"))
+    with pytest.raises(InputError, match=r"base.toml: field 'wind.speed' = -5.0"):
+        load_sweep(path)
+    path.write_text('base = "missing.toml"\n[[axis]]\nfield = "control.k1"\nvalues = [3.0]\n')
+    with pytest.raises(InputError, match="field 'base' = 'missing.toml'"):
+        load_sweep(path)
+
+
+def test_numpy_and_jax_backends_agree(tmp_path, capsys):
+    """Two chunks of 3 (the compiled run reused), per-boat gains and winds: the same figures to 1e-9."""
+    pytest.importorskip("jax")
+    axes = '[[axis]]\nfield = "wind.direction"\nvalues = [-0.4, 0.4]\n' \
+           '[[axis]]\nfield = "control.k2"\nvalues = [1.0, 1.4, 2.0]\n'
+    path = write_sweep(tmp_path, axes)
+    for backend in ("numpy", "jax"):
+        assert main(["sweep", str(path), "--out", str(tmp_path / backend), "--backend", backend,
+                     "--chunk-size", "3"]) == 0
+    assert "6 cases in 2 chunks; run now: 6 batched (RK4, dt = 0.05 s)" in capsys.readouterr().out
+    numpy_rows, jax_rows = rows(tmp_path / "numpy" / "results.csv"), rows(tmp_path / "jax" / "results.csv")
+    for a, b in zip(numpy_rows, jax_rows, strict=True):
+        assert a.keys() == b.keys() and a["success"] == b["success"] == "1"
+        np.testing.assert_allclose([float(b[k]) for k in list(b)[1:-1]], [float(a[k]) for k in list(a)[1:-1]],
+                                   rtol=1e-9, atol=1e-12)
