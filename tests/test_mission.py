@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 import math
+import shutil
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from sailsim.analysis.mission import mission_summary
 from sailsim.cli import main
 from sailsim.control.guidance import BEAT, RECOVER, GuidanceState, Observation, guide
 from sailsim.environment import current_model, ornstein_uhlenbeck, wind_series
-from sailsim.io import InputError, scenario_from_dict, scenario_to_toml
+from sailsim.io import InputError, load_scenario, scenario_from_dict, scenario_to_toml
 from sailsim.params import GustyWind, ScheduledWind, TidalCurrent
 from sailsim.physics.frames import wrap_angle
 from sailsim.sim import simulate
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 WIND_FROM_NORTH = {"speed": 5.0, "direction": 0.0}
 
 
@@ -30,13 +34,6 @@ def off_wind(result):
     return wrap_angle(result["psi"] - result["twd"])
 
 
-def tack_times(result):
-    """Times (s) where the bow crosses the wind (a tack; crossing downwind is a gybe)."""
-    off = off_wind(result)
-    crossing = np.nonzero((np.sign(off[1:]) != np.sign(off[:-1])) & (np.abs(off[1:]) < math.pi / 2))[0]
-    return result.t[crossing + 1]
-
-
 def longest_run(flags, dt):
     """Longest time (s) of consecutive true ``flags`` sampled every ``dt``."""
     best = run = 0
@@ -46,22 +43,16 @@ def longest_run(flags, dt):
     return best * dt
 
 
-def reached(result, count):
-    """Times (s) at which each of the first ``count`` marks was reached (NaN if not)."""
-    return [result.t[np.argmax(result["waypoint"] > k)] if result["waypoint"][-1] > k else math.nan
-            for k in range(count)]
-
-
 # ------------------------------------------------------------------------------------------ guidance
 
 
 def test_upwind_mark_is_reached_by_tacking_and_never_pinched():
     s = mission_scenario([[100.0, 0.0]], 260.0, corridor=15.0)
     result = simulate(s)
-    (t_mark,) = reached(result, 1)
-    assert result.success and t_mark < 250.0
-    tacks = tack_times(result)
-    tacks = tacks[tacks < t_mark]
+    summary = mission_summary(result)
+    (t_mark,) = summary.mark_times
+    assert result.success and summary.completed and t_mark < 250.0
+    tacks = summary.tacks[summary.tacks < t_mark]
     assert len(tacks) >= 3  # a beat, not a straight line
     assert np.diff(tacks).min() > 20.0  # no chatter: each leg crosses the corridor
     no_go = s.mission.no_go
@@ -72,22 +63,27 @@ def test_upwind_mark_is_reached_by_tacking_and_never_pinched():
     assert beating[result.t < t_mark].mean() > 0.9
 
 
-@pytest.mark.parametrize("west", [60.0, -60.0], ids=["counter-clockwise", "clockwise"])
-def test_triangle_is_completed_in_both_directions(west):
-    marks = [[60.0, 0.0], [30.0, west], [0.0, 0.0]]
-    result = simulate(mission_scenario(marks, 240.0, initial={"psi": math.copysign(0.8, west), "u": 1.0},
-                                       corridor=15.0))
-    times = reached(result, 3)
-    assert result.success and np.all(np.diff(times) > 0) and times[-1] < 240.0
+@pytest.fixture(scope="module")
+def triangles():
+    """The triangle sailed counter-clockwise (wing mark West) and clockwise, from mirrored starts."""
+    return {sign: simulate(mission_scenario([[60.0, 0.0], [30.0, sign * 60.0], [0.0, 0.0]], 240.0,
+                                            initial={"psi": sign * 0.8, "u": 1.0}, corridor=15.0))
+            for sign in (1, -1)}
+
+
+@pytest.mark.parametrize("sign", [1, -1], ids=["counter-clockwise", "clockwise"])
+def test_triangle_is_completed_in_both_directions(triangles, sign):
+    result = triangles[sign]
+    summary = mission_summary(result)
+    assert result.success and summary.completed and np.all(np.diff(summary.mark_times) > 0)
+    assert len(summary.gybes) == 1 and summary.distance > 180.0  # a gybe at the wing mark; legs of 60 m
     assert result["waypoint"][-1] == 3 and result["mode"][-1] == 4  # done: holding its heading
 
 
-def test_triangle_the_other_way_round_is_the_mirror_image():
+def test_triangle_the_other_way_round_is_the_mirror_image(triangles):
     """Wind from North: the course mirrored about the North axis, from the mirrored start, is the
     mirrored track (the guidance has no side preference)."""
-    runs = [simulate(mission_scenario([[60.0, 0.0], [30.0, sign * 60.0], [0.0, 0.0]], 150.0,
-                                      initial={"psi": sign * 0.8, "u": 1.0}, corridor=15.0)) for sign in (1, -1)]
-    a, b = runs
+    a, b = triangles[1], triangles[-1]
     assert np.allclose(a["x"], b["x"], atol=1e-3) and np.allclose(a["y"], -b["y"], atol=1e-3)
     assert np.array_equal(a["waypoint"], b["waypoint"]) and np.array_equal(a["mode"], b["mode"])
 
@@ -100,7 +96,7 @@ def test_boat_left_head_to_wind_recovers():
     first = np.argmax(recovering)
     assert 4.0 <= result.t[first] <= 6.5  # after stall_time in irons
     assert np.all(result["c_hat"][recovering] == 0.0)  # the estimate does not wind up meanwhile
-    assert reached(result, 1)[0] < 150.0
+    assert mission_summary(result).completed
 
 
 def test_tacks_only_after_crossing_the_corridor():
@@ -275,3 +271,36 @@ def _toml(value):
 def test_scenario_without_mission_keeps_its_wind_and_current_defaults():
     s = scenario_from_dict({"boat": {"preset": "default"}})
     assert (s.wind.model, s.current.model, s.mission) == ("constant", "constant", None)
+
+
+# ------------------------------------------------------------------------------------------- pictures
+
+
+def test_mission_examples_load_and_the_cli_draws_and_animates(tmp_path):
+    from PIL import Image
+
+    for name in ("upwind_beat", "triangle", "gusty_course"):
+        assert load_scenario(EXAMPLES / f"{name}.toml").mission is not None
+    text = (EXAMPLES / "triangle.toml").read_text().replace("t_final = 330.0", "t_final = 5.0")
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["simulate", str(path), "--out", str(out), "--plot", "--animate", "gif"]) == 0
+    assert Image.open(out / "track.png").size[0] > 600
+    gif = Image.open(out / "animation.gif")
+    assert gif.n_frames > 1 and gif.size[0] > 400
+
+
+def test_animation_frames_and_formats(tmp_path):
+    from sailsim.animate import animate, writer_for
+
+    result = simulate(mission_scenario([[60.0, 0.0]], 20.0))
+    assert animate(result, tmp_path / "a.gif", max_frames=4).stat().st_size > 1000
+    from PIL import Image
+
+    assert Image.open(tmp_path / "a.gif").n_frames == 4
+    with pytest.raises(ValueError, match="gif"):
+        writer_for(tmp_path / "a.avi", 10.0)
+    if shutil.which("ffmpeg") is None:
+        with pytest.raises(RuntimeError, match="ffmpeg"):
+            writer_for(tmp_path / "a.mp4", 10.0)

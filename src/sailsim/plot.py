@@ -6,7 +6,7 @@ pyplot state is touched.  Values are SI and rad in the results; the figures show
 expects them, and say so on the axes.
 
 - :func:`plot_track`: a run's path on a map (East right, North up), its heading drawn along it and the
-  true wind arrow;
+  true wind arrow; with a mission, its marks and the tacks and gybes;
 - :func:`plot_step_response`: heading and reference, speed, rudder and sail angles over time (Fig. 4);
 - :func:`plot_polar`: the speed polar on polar axes, bow up, wind angle clockwise (Fig. 3).
 """
@@ -35,12 +35,15 @@ def _save(fig, path) -> Path:
 
 def plot_track(result, path, arrows: int = 12) -> Path:
     """The path of ``result`` (a :class:`sailsim.sim.Result`) with ``arrows`` heading arrows along it, start
-    and end marked, and the true wind as an arrow in the corner (its speed in the legend)."""
+    and end marked, and the true wind as an arrow in the corner (its speed in the legend); with a mission
+    (``result.scenario.mission``) its numbered marks (circles of the arrival radius), tacks and gybes."""
     east, north = -result["y"], result["x"]
     psi = result["psi"]
     fig = _figure(figsize=(7, 6.5))
     ax = fig.add_subplot()
     ax.plot(east, north, color="tab:blue", lw=1.5, label="path of G")
+    if getattr(result.scenario, "mission", None) is not None:
+        _draw_mission(ax, result, result.scenario.mission)
     every = slice(None, None, max(1, len(east) // arrows))
     ax.quiver(east[every], north[every], -np.sin(psi[every]), np.cos(psi[every]), color="tab:orange",
               angles="xy", pivot="tail", scale=14, width=0.006, label="heading (bow direction)")
@@ -57,8 +60,29 @@ def plot_track(result, path, arrows: int = 12) -> Path:
     ax.set_ylabel("North (m)")
     ax.set_title(f"Track over {float(result.t[-1]):.0f} s")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize="small")
+    if getattr(result.scenario, "mission", None) is None:
+        ax.legend(loc="lower right", fontsize="small")
+    else:  # a course fills the map: the legend goes beside it
+        fig.set_figwidth(9.5)
+        fig.legend(loc="outside right center", fontsize="small")
     return _save(fig, path)
+
+
+def _draw_mission(ax, result, mission) -> None:
+    """The marks of ``mission`` and the tacks and gybes of ``result`` (:mod:`sailsim.analysis.mission`) on ``ax``."""
+    from matplotlib.patches import Circle
+
+    from .analysis.mission import manoeuvres
+
+    for k, (north, west) in enumerate(mission.waypoints):
+        ax.add_patch(Circle((-west, north), mission.radius, fill=False, color="tab:red", lw=1.2,
+                            label="mark (arrival radius)" if k == 0 else None))
+        ax.annotate(str(k + 1), (-west, north), xytext=(7, 7), textcoords="offset points", color="tab:red")
+    east, north = -result["y"], result["x"]
+    tacks, gybes = manoeuvres(result)
+    ax.plot(east[tacks], north[tacks], "x", color="black", ms=8, mew=1.5, label=f"tack ({len(tacks)})")
+    if len(gybes):
+        ax.plot(east[gybes], north[gybes], "+", color="tab:purple", ms=10, mew=1.5, label=f"gybe ({len(gybes)})")
 
 
 def plot_step_response(result, path, metrics=()) -> Path:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
+from ..animate import animate
 from ..io import load_scenario, scenario_to_toml
 from ..plot import plot_track
 from ..sim import simulate
@@ -18,10 +20,19 @@ def add_parser(subparsers) -> None:
     parser.add_argument("scenario", help="scenario file (TOML)")
     parser.add_argument("--out", default="out", help="output directory (default: out)")
     parser.add_argument("--plot", action="store_true", help="also draw the track, DIR/track.png")
+    parser.add_argument("--animate", nargs="?", const="auto", choices=("auto", "gif", "mp4"), metavar="FORMAT",
+                        help="also write DIR/animation.gif or .mp4 (FORMAT gif, mp4 (needs ffmpeg) or auto, the "
+                             "default: mp4 where ffmpeg is on the PATH, else gif)")
     parser.set_defaults(run=run)
 
 
 def run(args) -> int:
+    animation, ffmpeg = None, shutil.which("ffmpeg") is not None
+    if args.animate:
+        animation = ("mp4" if ffmpeg else "gif") if args.animate == "auto" else args.animate
+        if animation == "mp4" and not ffmpeg:
+            print("sailsim: error: --animate mp4 needs ffmpeg on the PATH (or use --animate gif)", file=sys.stderr)
+            return 2
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -30,6 +41,8 @@ def run(args) -> int:
     result.to_csv(out / "trajectory.csv")
     if args.plot and len(result):
         print(f"wrote {plot_track(result, out / 'track.png')}")
+    if animation and len(result):
+        print(f"wrote {animate(result, out / f'animation.{animation}')}")
     if not result.success:
         print(f"sailsim: {args.scenario}: run failed: {result.message}; "
               f"wrote the {len(result)} rows computed before it to {out / 'trajectory.csv'}", file=sys.stderr)
