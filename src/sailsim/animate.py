@@ -50,13 +50,14 @@ def _body_to_map(x, y, psi, points):
     return -west, north
 
 
-def animate(result, path, fps: float = 10.0, max_frames: int = 200, scale: float | None = None) -> Path:
+def animate(result, path, fps: float = 10.0, max_frames: int = 200, scale: float | None = None,
+            dpi: float = 80.0) -> Path:
     """Write the animation of ``result`` (a :class:`sailsim.sim.Result` with its scenario) to ``path``
     (``.gif`` or ``.mp4``, see :func:`writer_for`) and return the path.
 
     At most ``max_frames`` frames, evenly spaced output rows, shown at ``fps`` frames per second (the
     time speed-up is in the title).  ``scale``: how many times the boat is enlarged (default: so that
-    its hull is 10 % of the course's extent, at least 1).  With a mission, its marks are drawn and the
+    its hull is 10 % of the course's extent, at least 1); ``dpi``: pixels per inch of the 7 x 7 inch frames.  With a mission, its marks are drawn and the
     guidance mode and active mark are shown.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -126,5 +127,5 @@ def animate(result, path, fps: float = 10.0, max_frames: int = 200, scale: float
         label.set_text(text)
         return trail, body, sail, rudder, label, wind, wind_label
 
-    FuncAnimation(fig, draw, frames=rows, blit=False).save(str(path), writer=writer)
+    FuncAnimation(fig, draw, frames=rows, blit=False).save(str(path), writer=writer, dpi=dpi)
     return Path(path)
