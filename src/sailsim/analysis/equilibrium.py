@@ -28,8 +28,10 @@ import numpy as np
 from ..models import Inputs, get_model
 from ..params import Boat, Environment
 from ..physics.frames import wind_velocity
+from .polar import Polar
 
-__all__ = ["STEP_CAP", "Equilibrium", "SteadyPolar", "residual", "solve_equilibrium", "steady_polar"]
+__all__ = ["STEP_CAP", "Equilibrium", "SteadyPolar", "residual", "solve_equilibrium", "steady_polar",
+           "equilibrium_polar"]
 
 #: Largest Newton step in ``(u, v, delta_r)``: m/s, m/s, rad.
 STEP_CAP = np.array([0.5, 0.5, 0.2])
@@ -167,3 +169,18 @@ def steady_polar(boat: Boat, tws, twa, *, sail_angles=None, zooms: int = 2,
     return SteadyPolar(tws=W, twa=A, speed=np.where(sailable, np.hypot(u, v), 0.0), u=u, v=v,
                        leeway=np.arctan2(v, u), delta_s=side[..., 0] * angle, delta_r=delta_r, converged=ok,
                        sailable=sailable)
+
+
+def equilibrium_polar(boat: Boat, tws, twa, *, sail_angles=None, environment: Environment = Environment(),
+                      exact: bool = True) -> Polar:
+    """:func:`steady_polar` as a :class:`sailsim.analysis.polar.Polar` (``sailsim polar --method
+    equilibrium``): one row per ``(tws, twa)``, by ``tws`` then ``twa``, with the columns of the simulated
+    polar; ``heading_error`` is 0 (the heading is held exactly), NaN with the angles where not sailable."""
+    steady = steady_polar(boat, tws, twa, sail_angles=sail_angles, environment=environment, exact=exact)
+    ok = steady.sailable.ravel()
+    columns = {"tws": steady.tws.ravel(), "twa": steady.twa.ravel(), "speed": steady.speed.ravel()}
+    for name in ("delta_s", "leeway", "delta_r"):
+        columns[name] = np.where(ok, getattr(steady, name).ravel(), math.nan)
+    columns["heading_error"] = np.where(ok, 0.0, math.nan)
+    columns["sailable"] = ok.astype(float)
+    return Polar(columns=columns)

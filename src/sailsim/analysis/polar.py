@@ -4,9 +4,9 @@ For each true wind speed ``tws`` and true wind angle ``twa`` of a grid, and each
 one run of :func:`sailsim.sim.simulate`: the wind blows from North (``direction = 0``), the boat starts
 on the heading ``psi_r = -twa`` (so that the wind comes ``twa`` off the bow, positive from port) at
 ``initial_speed``, and the heading controller of section 4.1 with ``k4 = 0`` (the paper's setting, no
-disturbance estimate) holds ``psi_r`` with the sail held at the grid's angle, set on the leeward side
-(``delta_s = sign(twa) |delta_s|``, positive for ``twa >= 0``).  Each run is judged on its last two
-windows of ``window`` seconds:
+disturbance estimate; ``PolarOptions.k4``) holds ``psi_r`` with the sail held at the grid's angle, set
+on the leeward side (``delta_s = sign(twa) |delta_s|``, positive for ``twa >= 0``).  Each run is judged
+on its last two windows of ``window`` seconds:
 
 - its **speed** is the mean speed over ground in the last window (no current: the speed through the water);
 - it is **steady** when the means of the last two windows differ by at most
@@ -43,8 +43,8 @@ from ..presets import complete_six_dof
 from ..scenario import HeadingControl, HeadingReference, Scenario
 from ..sim import simulate
 
-__all__ = ["KNOT", "PolarOptions", "Polar", "speed_polar", "key_figures", "write_columns", "write_table",
-           "read_table"]
+__all__ = ["KNOT", "PolarOptions", "Polar", "polar_scenario", "speed_polar", "key_figures", "write_columns",
+           "write_table", "read_table"]
 
 #: One knot in m/s (display boundary only).
 KNOT = 1852.0 / 3600.0
@@ -63,7 +63,9 @@ class PolarOptions:
     ``t_final`` (s) each run; ``window`` (s) the averaging window (default: the last quarter);
     ``steady_tol`` (1) and ``speed_tol`` (m/s) the steadiness test; ``heading_tol`` (rad) the largest
     heading error that counts as held; ``initial_speed`` (m/s) the surge at the start; ``output_dt``
-    (s) the sampling of each run; ``workers`` the processes (None: one per CPU; 1: none).
+    (s) the sampling of each run; ``workers`` the processes (None: one per CPU; 1: none); ``k4``
+    (1/s) the gain of the disturbance estimate (0: the paper's setting, which leaves a steady heading
+    error: the default boat bears away by up to 6 deg in 6 m/s of wind; ``k4 > 0`` removes it).
     """
 
     t_final: float = 30.0
@@ -76,6 +78,7 @@ class PolarOptions:
     environment: Environment = field(default_factory=Environment)
     forces: str = "exact"
     workers: int | None = None
+    k4: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -107,16 +110,23 @@ class Polar:
         return write_columns(path, self.columns)
 
 
-def _run(boat: Boat, model: str, options: PolarOptions, tws: float, twa: float, sail) -> dict[str, float]:
-    """One run of the polar (see the module docstring): its figures, a row of ``CASE_COLUMNS``."""
+def polar_scenario(boat: Boat, model: str, options: PolarOptions, tws: float, twa: float, sail) -> Scenario:
+    """The scenario of one run of the polar (see the module docstring): ``tws`` (m/s), ``twa`` (rad),
+    ``sail`` a sail-angle magnitude (rad, set leeward) or ``"optimal"``."""
     psi_r = -twa
     delta_s = sail if sail == "optimal" else float(sail) if twa >= 0.0 else -float(sail)
-    scenario = Scenario(
+    return Scenario(
         boat=boat, model=model, t_final=options.t_final, output_dt=options.output_dt, forces=options.forces,
         environment=options.environment, wind=Wind(speed=tws, direction=0.0),
         initial={"psi": psi_r, "u": options.initial_speed},
-        control=HeadingControl(k4=0.0, sail=delta_s, reference=HeadingReference(times=(0.0,), headings=(psi_r,))))
-    result = simulate(scenario)
+        control=HeadingControl(k4=options.k4, sail=delta_s,
+                               reference=HeadingReference(times=(0.0,), headings=(psi_r,))))
+
+
+def _run(boat: Boat, model: str, options: PolarOptions, tws: float, twa: float, sail) -> dict[str, float]:
+    """One run of the polar (see the module docstring): its figures, a row of ``CASE_COLUMNS``."""
+    psi_r = -twa
+    result = simulate(polar_scenario(boat, model, options, tws, twa, sail))
     row = {"tws": tws, "twa": twa, "sail": math.nan if sail == "optimal" else float(sail)}
     if not result.success:
         return row | {name: math.nan for name in CASE_COLUMNS[3:-3]} | {"steady": 0.0, "held": 0.0, "valid": 0.0}

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.equilibrium import equilibrium_polar
 from ..analysis.polar import PolarOptions, key_figures, speed_polar, write_columns, write_table
 from ..io import InputError
 from ..plot import plot_polar
@@ -22,13 +23,17 @@ SAIL_STEP_DEG = 15.0
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
-        "polar", help="speed polar by simulation (Fig. 3)",
+        "polar", help="speed polar by simulation (Fig. 3) or from the steady state",
         description="For each true wind speed, true wind angle (0-180 deg) and sail angle (0 to the sail "
                     "limit, leeward), simulate the boat held on its heading by the heading controller "
                     "(k4 = 0) and keep its steady speed; the polar is the envelope over sail angles. "
                     "Also the polar with the optimal sail rule. Writes DIR/polar.csv (SI units, rad), "
                     "polar_optimal.csv, polar_cases.csv (every run), polar.pol (the TWA x TWS table of "
-                    "sailing software, knots and degrees) and polar.png.")
+                    "sailing software, knots and degrees) and polar.png. With --method equilibrium, no runs: "
+                    "the steady state of the 3-DOF model is solved directly for each point, the best sail "
+                    "angle refined from the sail grid (polar.csv, polar.pol and polar.png only).")
+    parser.add_argument("--method", choices=("simulation", "equilibrium"), default="simulation",
+                        help="simulation (the paper's method, default) or equilibrium (steady state, 3dof)")
     parser.add_argument("--tws", type=float_list, default=list(TWS), metavar="LIST",
                         help="true wind speeds, m/s, comma-separated (default: 5)")
     parser.add_argument("--twa-step-deg", type=positive, default=TWA_STEP_DEG, metavar="DEG",
@@ -81,8 +86,18 @@ def run(args) -> int:
                                   workers=args.workers)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    polar, optimal, paths = write_polars(out, boat, args.tws, twa, sails, args.model, options)
-    for name, p in (("sail grid", polar), ("optimal sail", optimal)):
+    if args.method == "equilibrium":
+        if args.model != "3dof":
+            raise InputError("command line", "--model", args.model, "'3dof' with --method equilibrium")
+        polar = equilibrium_polar(boat, args.tws, twa, sail_angles=sails)
+        polars = (("equilibrium", polar),)
+        paths = [polar.to_csv(out / "polar.csv"), write_table(out / "polar.pol", polar),
+                 plot_polar(polar, out / "polar.png", title="Steady-state polar, true wind "
+                            f"{', '.join(f'{s:g}' for s in args.tws)} m/s from the top (3dof)")]
+    else:
+        polar, optimal, paths = write_polars(out, boat, args.tws, twa, sails, args.model, options)
+        polars = (("sail grid", polar), ("optimal sail", optimal))
+    for name, p in polars:
         for f in key_figures(p):
             print(f"{name}, tws {f['tws']:g} m/s: best speed {f['best_speed']:.3f} m/s at twa "
                   f"{math.degrees(f['best_twa']):.0f} deg; closest to the wind with positive speed: "
