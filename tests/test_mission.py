@@ -169,6 +169,23 @@ def test_gusty_series_does_not_depend_on_the_run_length_and_is_per_boat():
     assert batch(12.3).shape == (3, 3) and not np.allclose(batch.speed[0], batch.speed[1])
 
 
+def test_wind_and_current_for_many_boats_and_for_jax():
+    """A batched series gives each boat its own row's wind; the same code runs under ``jax.jit``."""
+    from sailsim.environment import SinusoidalCurrent, WindSeries
+
+    batch = wind_series(GustyWind(speed=5.0, seed=2), 60.0, count=3)
+    one = WindSeries(batch.times, batch.speed[1], batch.direction[1])
+    assert np.allclose(batch(17.25)[1], one(17.25)) and np.allclose(one(np.array([17.25]))[0], one(17.25))
+    jax = pytest.importorskip("jax")
+    jax.config.update("jax_enable_x64", True)
+    jnp = jax.numpy
+    on_device = WindSeries(*(jnp.asarray(a) for a in batch))
+    assert np.allclose(jax.jit(lambda t: on_device(t))(17.25), batch(17.25), rtol=1e-12)
+    tide = current_model(TidalCurrent(amplitude=(0.1, 0.2), period=50.0))
+    traced = SinusoidalCurrent(jnp.asarray(tide.velocity), jnp.asarray(tide.amplitude), tide.omega, tide.phase)
+    assert np.allclose(jax.jit(lambda t: traced(t))(3.0), tide(3.0), rtol=1e-12)
+
+
 def test_scheduled_wind_and_tidal_current_are_what_they_say():
     wind = wind_series(ScheduledWind(speed=4.0, direction=0.0, times=(10.0, 20.0), speeds=(6.0, 6.0),
                                      directions=(0.5, 0.5)), 100.0)

@@ -170,7 +170,7 @@ class HeadingController:
     The reference comes from a reference generator (protocol of
     :class:`sailsim.control.reference.TimedReference`): ``[control.reference]``, whose steps are
     breakpoints, or the mission guidance, stepped at its own sample instants.  While the generator says
-    it is not ``estimating``, ``c_hat`` is held at 0.  Trajectory columns: ``psi_ref`` (rad),
+    it is not ``estimating``, ``c_hat`` is held at 0 (sampled: from the next sample on).  Trajectory columns: ``psi_ref`` (rad),
     ``c_hat`` (rad/s^2), ``rudder_saturated`` (0 or 1), and the generator's.
     """
 
