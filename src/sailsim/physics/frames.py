@@ -103,13 +103,17 @@ def euler_zyx(phi, theta, psi):
 
 
 def to_body(R, vector_inertial):
-    """Body coordinates ``R^T x^I`` of an inertial vector."""
-    return (R.mT @ vector_inertial[..., None])[..., 0]
+    """Body coordinates ``R^T x^I`` of an inertial vector (by components: no batched 3x3 matmul)."""
+    xp, x = namespace(R, vector_inertial), vector_inertial
+    return xp.stack([R[..., 0, i] * x[..., 0] + R[..., 1, i] * x[..., 1] + R[..., 2, i] * x[..., 2]
+                     for i in range(3)], axis=-1)
 
 
 def to_inertial(R, vector_body):
-    """Inertial coordinates ``R x^B`` of a body vector."""
-    return (R @ vector_body[..., None])[..., 0]
+    """Inertial coordinates ``R x^B`` of a body vector (by components)."""
+    xp, x = namespace(R, vector_body), vector_body
+    return xp.stack([R[..., i, 0] * x[..., 0] + R[..., i, 1] * x[..., 1] + R[..., i, 2] * x[..., 2]
+                     for i in range(3)], axis=-1)
 
 
 def foil_axes(delta):

@@ -45,8 +45,8 @@ def _split(obj, leaves: list):
     dataclasses and objects with attributes (a controller) are walked; anything else (strings, None,
     functions) is kept in the skeleton as is.
     """
-    if isinstance(obj, (int, float, np.ndarray, np.generic)) and not isinstance(obj, bool):
-        leaves.append(obj)
+    if (isinstance(obj, (int, float, np.generic)) and not isinstance(obj, bool)) or hasattr(obj, "__array_namespace__"):
+        leaves.append(obj)  # a number, a NumPy or JAX array
         return None
     if isinstance(obj, tuple) and obj and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in obj):
         leaves.append(np.asarray(obj, dtype=float))
