@@ -13,6 +13,7 @@ All values are SI units and radians, as everywhere in sailsim.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 import typing
@@ -205,6 +206,10 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
     raise TypeError(f"sailsim.io cannot read a field of type {hint} ({path})")
 
 
+#: ``typing.get_type_hints`` once per dataclass (it evaluates the string annotations: most of a read's time).
+_type_hints = functools.cache(typing.get_type_hints)
+
+
 def from_table(cls: type, table: dict, file: str = "<scenario>", prefix: str = "", given: dict | None = None) -> Any:
     """An instance of the frozen dataclass ``cls`` from a TOML table, validated by its field metadata.
 
@@ -216,7 +221,7 @@ def from_table(cls: type, table: dict, file: str = "<scenario>", prefix: str = "
     table = _table(table, file, prefix)
     fields = dataclasses.fields(cls)
     _check_keys(table, (f.name for f in fields), file, prefix)
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     values = dict(given or {})
     for f in fields:
         path = _join(prefix, f.name)
