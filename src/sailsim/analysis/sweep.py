@@ -56,7 +56,9 @@ from typing import Any, Callable
 import numpy as np
 
 from ..control.reference import heading_reference
-from ..io import MISSING, InputError, load_scenario, scenario_from_dict, scenario_to_toml
+from ..io import (MISSING, InputError, _read_toml, from_table, load_scenario, scenario_from_dict,
+                  scenario_to_toml)
+from ..params import param
 from ..physics.frames import wrap_angle
 from ..sim import simulate, simulate_scenarios
 from ..sim.diagnostics import diagnostics
@@ -123,41 +125,53 @@ class SweepReport:
 # ---------------------------------------------------------------------------------------------- loading
 
 
-def _number(value: Any, file: str, path: str, integer: bool = False, low: float = -math.inf) -> float:
-    """``value`` if it is a finite number (an integer if asked) ``>= low``, else an :class:`InputError`."""
-    kinds = (int,) if integer else (int, float)
-    if isinstance(value, bool) or not isinstance(value, kinds) or not math.isfinite(value) or value < low:
-        words = "an integer" if integer else "a finite number"
-        raise InputError(file, path, value, words + (f" >= {low:g}" if low > -math.inf else ""))
-    return value
+@dataclass(frozen=True)
+class _AxisTable:
+    """An ``[[axis]]`` table as written: ``field`` and one of ``values``; ``start, stop, num``;
+    ``low, high, num, seed`` (``values`` holds any TOML values: checked by the scenario's own fields)."""
+
+    field: str = param(unit="-", doc="the swept scenario field, dotted", required=True)
+    values: list | None = param(None, unit="-", doc="the field's values")
+    start: float | None = param(None, unit="SI", check="any", doc="first of num evenly spaced values")
+    stop: float | None = param(None, unit="SI", check="any", doc="last of num evenly spaced values")
+    low: float | None = param(None, unit="SI", check="any", doc="low end of num uniform draws")
+    high: float | None = param(None, unit="SI", check="any", doc="high end of num uniform draws")
+    num: int | None = param(None, unit="1", check="positive", doc="number of values")
+    seed: int | None = param(None, unit="1", check="nonnegative", doc="seed of the uniform draws")
 
 
-def _axis_values(table: dict, file: str, path: str) -> tuple:
-    """The values of one ``[[axis]]`` table: ``values``, ``start/stop/num`` or ``low/high/num/seed``."""
-    known = ("field", "values", "start", "stop", "num", "low", "high", "seed")
-    for key in table:
-        if key not in known:
-            raise InputError(file, f"{path}.{key}", table[key], "one of the keys " + ", ".join(known),
-                             problem=f"unknown key '{path}.{key}'")
-    sources = [keys for first, keys in _SOURCES.items() if first in table]
-    if len(sources) != 1 or table.keys() - {"field", *sources[0]}:
+@dataclass(frozen=True)
+class _SweepTable:
+    """A sweep file as written (its ``[[axis]]`` tables read one by one into :class:`_AxisTable`)."""
+
+    base: str = param(unit="-", doc="the base scenario file, relative to the sweep file", required=True)
+    dt: float = param(DEFAULT_DT, unit="s", check="positive", doc="the batched engine's step")
+    axis: list | None = param(None, unit="-", doc="[[axis]] tables")
+
+
+def _axis(table: Any, file: str, path: str) -> Axis:
+    """One ``[[axis]]`` table as an :class:`Axis` (its values listed, evenly spaced or drawn)."""
+    given = {"values": table.get("values")} if isinstance(table, dict) else {}
+    axis = from_table(_AxisTable, table, file, path, given=given)
+    sources = [(name, keys) for name, keys in _SOURCES.items()
+               if any(getattr(axis, key) is not None for key in keys if key != "num")]
+    used = {key for _, keys in sources for key in keys}
+    if len(sources) != 1 or any(getattr(axis, k) is not None for k in ("num", "seed") if k not in used):
         raise InputError(file, problem=f"table [{path}]", expected="field and one of: values = [...]; "
                                                                   "start, stop, num; low, high, num, seed")
-    keys = sources[0]
+    name, keys = sources[0]
     for key in keys:
-        if key not in table:
-            raise InputError(file, f"{path}.{key}", MISSING, f"a number, with {', '.join(keys)}")
-    if keys == ("values",):
-        values = table["values"]
-        if not isinstance(values, list) or not values:
-            raise InputError(file, f"{path}.values", values, "a non-empty array of the field's values")
-        return tuple(values)
-    num = int(_number(table["num"], file, f"{path}.num", integer=True, low=1))
-    a, b = (float(_number(table[k], file, f"{path}.{k}")) for k in keys[:2])
-    if keys[0] == "start":
-        return tuple(float(x) for x in np.linspace(a, b, num))
-    seed = int(_number(table["seed"], file, f"{path}.seed", integer=True, low=0))
-    return tuple(float(x) for x in np.random.default_rng(seed).uniform(a, b, num))
+        if getattr(axis, key) is None:
+            raise InputError(file, f"{path}.{key}", MISSING, f"a value, with {', '.join(keys)}")
+    if name == "values":
+        if not isinstance(axis.values, list) or not axis.values:
+            raise InputError(file, f"{path}.values", axis.values, "a non-empty array of the field's values")
+        values = axis.values
+    elif name == "start":
+        values = np.linspace(axis.start, axis.stop, axis.num).tolist()
+    else:
+        values = np.random.default_rng(axis.seed).uniform(axis.low, axis.high, axis.num).tolist()
+    return Axis(axis.field, tuple(values))
 
 
 def _replaced(table: dict, field: str, value: Any, file: str, path: str) -> dict:
@@ -194,39 +208,24 @@ def load_sweep(path: str | Path) -> Sweep:
     """
     path = Path(path)
     file = str(path)
-    if not path.is_file():
-        raise InputError(path, problem="file does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise InputError(path, problem=f"invalid TOML: {err}") from None
-    unknown = sorted(data.keys() - {"base", "dt", "axis"})
-    if unknown:
-        raise InputError(file, unknown[0], data[unknown[0]], "one of the keys base, dt, axis",
-                         problem=f"unknown key '{unknown[0]}'")
-    if not isinstance(data.get("base"), str):
-        raise InputError(file, "base", data.get("base", MISSING), "the path of the base scenario, relative to "
-                                                                   "this file")
-    dt = data.get("dt", DEFAULT_DT)
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0.0):
-        raise InputError(file, "dt", dt, "a finite number > 0 (s)")
-    tables = data.get("axis", MISSING)
-    if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
-        raise InputError(file, "axis", tables, "one or more [[axis]] tables")
-    if not (path.parent / data["base"]).is_file():
-        raise InputError(file, "base", data["base"], f"the path of an existing scenario file, relative to "
-                                                     f"{path.parent}")
-    base = tomllib.loads(scenario_to_toml(load_scenario(path.parent / data["base"])))
-    axes = []
+    data = _read_toml(path)
+    sweep = from_table(_SweepTable, data, file, given={"axis": data.get("axis")})
+    tables = sweep.axis
+    if not isinstance(tables, list) or not tables:
+        raise InputError(file, "axis", MISSING if tables is None else tables, "one or more [[axis]] tables")
+    if not (path.parent / sweep.base).is_file():
+        raise InputError(file, "base", sweep.base, f"the path of an existing scenario file, relative to "
+                                                   f"{path.parent}")
+    base = tomllib.loads(scenario_to_toml(load_scenario(path.parent / sweep.base)))
+    axes: list[Axis] = []
     for i, table in enumerate(tables):
-        field = table.get("field")
-        if not isinstance(field, str) or not field or field in {a.field for a in axes}:
-            raise InputError(file, f"axis[{i}].field", MISSING if field is None else field,
-                             "a dotted scenario field, e.g. \"wind.speed\", not swept by another axis")
-        axes.append(Axis(field, _axis_values(table, file, f"axis[{i}]")))
-        for value in axes[-1].values:  # each value alone on the base: the field's own check, unit and range
-            _scenario(base, axes[-1:], (value,), file, path.parent)
-    return Sweep(path=path, base=base, axes=tuple(axes), dt=float(dt))
+        axis = _axis(table, file, f"axis[{i}]")
+        if axis.field in {a.field for a in axes}:
+            raise InputError(file, f"axis[{i}].field", axis.field, "a field no other axis sweeps")
+        for value in axis.values:  # each value alone on the base: the field's own check, unit and range
+            _scenario(base, (axis,), (value,), file, path.parent)
+        axes.append(axis)
+    return Sweep(path=path, base=base, axes=tuple(axes), dt=sweep.dt)
 
 
 def case_scenario(sweep: Sweep, index: int):

@@ -44,7 +44,7 @@ def run(args) -> int:
               "again to go on", file=sys.stderr)
         return 130
     done = f" ({report.skipped} done before)" if report.skipped else ""
-    print(f"{report.cases} cases in {report.chunks} chunks{done}; run now: {report.batched} batched "
+    print(f"{report.cases} cases in {report.chunks} chunk{'s' * (report.chunks != 1)}{done}; run now: {report.batched} batched "
           f"(RK4, dt = {sweep.dt:g} s)" + "".join(f", {count} one by one with sailsim.simulate ({reason})"
                                                 for reason, count in report.single.items()))
     if report.failed:

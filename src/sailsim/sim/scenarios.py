@@ -21,6 +21,7 @@ from ..control.batched import BatchedHeadingController
 from ..models import get_model
 from ..physics.frames import wind_velocity
 from .batch import BatchResult, simulate_batch, stack_boats, stack_dataclasses
+from .batch import _multiple as _steps
 
 __all__ = ["BACKENDS", "unbatchable", "batch_key", "simulate_scenarios"]
 
@@ -29,7 +30,12 @@ BACKENDS = ("numpy", "jax")
 
 
 def _multiple(value: float, dt: float) -> bool:
-    return abs(value / dt - round(value / dt)) < 1e-9 and round(value / dt) >= 1
+    """Whether ``value`` (s) is a positive multiple of ``dt`` (s), as the engine checks it."""
+    try:
+        _steps(value, dt, "")
+    except ValueError:
+        return False
+    return True
 
 
 def unbatchable(scenario, dt: float) -> str | None:
