@@ -12,6 +12,7 @@ All values are SI units and radians, as everywhere in sailsim.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import functools
 import math
@@ -36,6 +37,8 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_toml",
     "boat_to_toml",
+    "read_toml",
+    "write_columns",
 ]
 
 #: ``[control] mode`` -> the dataclass its table is read into.
@@ -234,7 +237,7 @@ def from_table(cls: type, table: dict, file: str = "<scenario>", prefix: str = "
     return cls(**values)
 
 
-def _read_toml(path: str | Path) -> dict:
+def read_toml(path: str | Path) -> dict:
     """The parsed TOML file at ``path``; a missing file or bad syntax raises :class:`InputError`."""
     path = Path(path)
     if not path.is_file():
@@ -249,7 +252,7 @@ def _read_toml(path: str | Path) -> dict:
 def load_boat(path: str | Path, environment: Environment = Environment()) -> Boat:
     """The boat of a boat file (top-level ``name``; tables [sail] [rudder] [keel] [hull] [limits]
     [six_dof], keys as in :mod:`sailsim.params`), its 6-DOF defaults filled for ``environment``."""
-    boat = from_table(Boat, _read_toml(path), str(path))
+    boat = from_table(Boat, read_toml(path), str(path))
     return complete_six_dof(boat, environment)
 
 
@@ -367,7 +370,7 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
 
 def load_scenario(path: str | Path) -> Scenario:
     """The validated, fully resolved scenario of a scenario file (see :func:`scenario_from_dict`)."""
-    return scenario_from_dict(_read_toml(path), str(path), Path(path).parent)
+    return scenario_from_dict(read_toml(path), str(path), Path(path).parent)
 
 
 # ---------------------------------------------------------------------------------------------- writing
@@ -431,3 +434,14 @@ def boat_to_toml(boat: Boat) -> str:
     """A boat file for ``boat`` (read it with :func:`load_boat`); ``None`` six_dof fields are left out."""
     header = f"# Boat file written by sailsim: boat {boat.name!r}.\n"
     return header + "\n".join(_toml_tables(boat)).rstrip() + "\n"
+
+
+def write_columns(path: str | Path, columns: dict) -> Path:
+    """A CSV of named columns (a header row, then one row per index), floats by ``repr`` (exact)."""
+    path = Path(path)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(list(columns))
+        for row in zip(*columns.values()):
+            writer.writerow([repr(float(value)) for value in row])
+    return path

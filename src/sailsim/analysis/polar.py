@@ -26,7 +26,6 @@ speeds in knots across, true wind angles in degrees down, boat speeds in knots.
 
 from __future__ import annotations
 
-import csv
 import math
 import multiprocessing
 import os
@@ -37,13 +36,14 @@ from typing import Callable
 
 import numpy as np
 
+from ..io import write_columns
 from ..params import Boat, Environment, Wind
 from ..physics.frames import wrap_angle
 from ..presets import complete_six_dof
 from ..scenario import HeadingControl, HeadingReference, Scenario
 from ..sim import simulate
 
-__all__ = ["KNOT", "PolarOptions", "Polar", "polar_scenario", "speed_polar", "key_figures", "write_columns",
+__all__ = ["KNOT", "PolarOptions", "Polar", "polar_scenario", "speed_polar", "key_figures",
            "write_table", "read_table"]
 
 #: One knot in m/s (display boundary only).
@@ -211,17 +211,6 @@ def key_figures(polar: Polar) -> list[dict[str, float]]:
         figures.append({"tws": float(tws), "best_speed": float(speed[best]), "best_twa": float(twa[best]),
                         "closest_twa": float(positive.min()) if positive.size else math.nan})
     return figures
-
-
-def write_columns(path, columns: dict[str, np.ndarray]) -> Path:
-    """A CSV of named columns: a header row, then one row per index, floats by ``repr`` (exact)."""
-    path = Path(path)
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(list(columns))
-        for row in zip(*columns.values()):
-            writer.writerow([repr(float(value)) for value in row])
-    return path
 
 
 def write_table(path, polar: Polar) -> Path:

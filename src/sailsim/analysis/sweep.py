@@ -56,7 +56,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..control.reference import heading_reference
-from ..io import (MISSING, InputError, _read_toml, from_table, load_scenario, scenario_from_dict,
+from ..io import (MISSING, InputError, read_toml, from_table, load_scenario, scenario_from_dict,
                   scenario_to_toml)
 from ..params import param
 from ..physics.frames import wrap_angle
@@ -208,7 +208,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """
     path = Path(path)
     file = str(path)
-    data = _read_toml(path)
+    data = read_toml(path)
     sweep = from_table(_SweepTable, data, file, given={"axis": data.get("axis")})
     tables = sweep.axis
     if not isinstance(tables, list) or not tables:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from ..io import write_columns
 
 __all__ = ["Result"]
 
@@ -43,13 +44,7 @@ class Result:
 
     def to_csv(self, path) -> Path:
         """Write the trajectory CSV (a header row of column names, then one row per output time)."""
-        path = Path(path)
-        with path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(self.names)
-            for row in zip(*(self.columns[name] for name in self.names)):
-                writer.writerow([repr(float(value)) for value in row])
-        return path
+        return write_columns(path, self.columns)
 
     def to_dataframe(self):
         """The trajectory as a pandas DataFrame (needs pandas: ``pip install 'sailsim[pandas]'``)."""
