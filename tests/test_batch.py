@@ -63,7 +63,7 @@ def test_batched_run_agrees_with_the_scipy_single_boat_path(model, servo):
                         solver=Solver("DOP853", 0.1, 1e-11, 1e-12))
     reference = simulate(scenario)
     names = get_model(model).state_names
-    state0 = [[scenario.initial.get(name, 0.0) for name in names] + ([0.6, 0.05] if servo else [])]
+    state0 = [[scenario.initial.get(name, 0.0) for name in names] + ([0.6, 0.0] if servo else [])]  # delta_r centred
     batch = simulate_batch(model, DEFAULT_BOAT, state0, t_final=20.0, dt=0.02, wind=WIND, current=(0.1, -0.2, 0.0),
                            delta_s=0.7, delta_r=0.05, actuators=scenario.actuators, record_every=50)
     trajectory = batch.trajectory(0)

@@ -236,3 +236,10 @@ def test_examples_load():
     assert s.control.delta_s == -0.8
     assert scenario_from_dict(tomllib.loads(scenario_to_toml(s))) == s
 
+
+
+def test_initial_names_are_the_models_state_names():
+    from sailsim.io import STATE_NAMES
+    from sailsim.models import MODELS
+
+    assert {name: MODELS[name].state_names for name in MODELS} == STATE_NAMES

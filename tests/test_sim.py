@@ -157,3 +157,27 @@ def test_the_command_line_tool_prints_no_traceback(tmp_path):
                           capture_output=True, text=True)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.count("\n") == 1 and "output_dt" in done.stderr and "-1.0" in done.stderr
+
+
+def test_a_servo_run_built_in_python_is_reproduced_by_its_written_scenario(tmp_path):
+    import dataclasses
+
+    from sailsim.scenario import Actuators
+    base = sailsim.load_scenario(scenario(BASE, tmp_path))
+    built = dataclasses.replace(base, initial={"psi": math.pi / 2, "u": 1.0}, actuators=Actuators(kind="servo"),
+                                t_final=5.0)
+    again = sailsim.load_scenario(scenario(sailsim.scenario_to_toml(built), tmp_path))
+    first, second = sailsim.simulate(built), sailsim.simulate(again)
+    assert first["delta_s"][0] == 0.0 and all(np.array_equal(first[n], second[n]) for n in first.names)
+
+
+@pytest.mark.parametrize("model", ["4dof", "6dof"])
+def test_a_boat_without_six_dof_numbers_gets_their_defaults(model):
+    import dataclasses
+
+    from sailsim.params import SixDof, Wind
+    from sailsim.scenario import OpenLoop, Scenario
+    bare = dataclasses.replace(sailsim.DEFAULT_BOAT, six_dof=SixDof())
+    result = sailsim.simulate(Scenario(boat=bare, model=model, t_final=5.0, wind=Wind(5.0, 0.0),
+                                       initial={"psi": math.pi / 2, "u": 1.0}, control=OpenLoop(delta_s=-0.8)))
+    assert result.success and result["u"][-1] > 0.5

@@ -27,11 +27,12 @@ from .params import Boat, Environment, Hull, Keel, Limits, Rudder, Sail, SixDof
 
 __all__ = ["DEFAULT_BOAT", "PRESETS", "preset", "complete_six_dof"]
 
-_RHO_WATER = 1025.0  # kg/m^3, only to derive the preset's numbers below
-_G = 9.81  # m/s^2, idem
+_ENV = Environment()  # standard densities and gravity, to derive the preset's numbers below
+_RHO_WATER, _G = _ENV.rho_water, _ENV.g
+_M = 15.3  # kg, mass
 _L_WL = 1.311  # m, waterline length
 _B_WL = 0.364  # m, waterline beam
-_VOLUME = 15.3 / _RHO_WATER  # m^3, displaced volume m / rho_water = 0.01493 (listed as 0.0149): floats level at z = 0
+_VOLUME = _M / _RHO_WATER  # m^3, displaced volume m / rho_water = 0.01493 (listed as 0.0149): floats level at z = 0
 _A_WP = 0.3224  # m^2, waterplane area
 _I_Y = 1.63  # kg m^2, pitch inertia of the rigid body
 _C_WP = _A_WP / (_L_WL * _B_WL)  # waterplane coefficient, 0.676
@@ -46,8 +47,15 @@ _BM_T = _A_WP * _B_WL**2 / 16.0 / _VOLUME  # 0.179 m
 _BM_L = _A_WP * _L_WL**2 / 16.0 / _VOLUME  # 2.32 m
 _L_PHI = 0.215
 _GM_L = _BM_L + (_L_PHI - _BM_T)  # 2.36 m
-_M33 = 15.3 + _A33  # 62.5 kg
+_M33 = _M + _A33  # 62.5 kg
 _J22 = _I_Y + _A55  # 8.39 kg m^2
+
+
+
+def _damping(stiffness: float, inertia: float) -> float:
+    """Linear damping at 20 % of critical for an oscillator of ``stiffness`` and ``inertia``: 0.4 sqrt(k M)."""
+    return 0.4 * math.sqrt(stiffness * inertia)
+
 
 DEFAULT_SIX_DOF = SixDof(
     m33=_M33,
@@ -55,10 +63,9 @@ DEFAULT_SIX_DOF = SixDof(
     displaced_volume=_VOLUME,
     waterplane_area=_A_WP,
     gm_longitudinal=_GM_L,
-    # 20 % of critical damping of the hydrostatic oscillators: 2 zeta sqrt(k m), k = rho g A_wp
-    heave_damping=0.4 * math.sqrt(_RHO_WATER * _G * _A_WP * _M33),  # 180 N s/m
-    # pitch: k = rho g volume GM_L
-    pitch_damping=0.4 * math.sqrt(_RHO_WATER * _G * _VOLUME * _GM_L * _J22),  # 21.7 N m s
+    # 20 % of critical damping of the hydrostatic oscillators: heave k = rho g A_wp, pitch k = rho g volume GM_L
+    heave_damping=_damping(_RHO_WATER * _G * _A_WP, _M33),  # 180 N s/m
+    pitch_damping=_damping(_RHO_WATER * _G * _VOLUME * _GM_L, _J22),  # 21.7 N m s
 )
 
 DEFAULT_BOAT = Boat(
@@ -67,12 +74,12 @@ DEFAULT_BOAT = Boat(
     rudder=Rudder(area=0.0158, c0=0.023, c1=1.2, r=0.578, l=0.02, h=0.015),
     keel=Keel(area=0.0405, c0=0.0175, c1=1.10, h=0.078),
     hull=Hull(
-        m=15.3,
+        m=_M,
         m11=17.1,
         m22=26.4,
         J33=2.5,
         J11=2.04,
-        l_phi=0.215,
+        l_phi=_L_PHI,
         resistance_quadratic=(1.7, 37.0, 0.0),
         resistance_linear=(0.2, 2.0, 0.0),
         rotational_quadratic=(0.4, 0.0, 2.6),
@@ -104,7 +111,7 @@ def complete_six_dof(boat: Boat, environment: Environment) -> Boat:
     area = 5.3 * volume ** (2.0 / 3.0) if s.waterplane_area is None else s.waterplane_area
     gm_l = 11.0 * hull.l_phi if s.gm_longitudinal is None else s.gm_longitudinal
     rho_g = environment.rho_water * environment.g
-    heave = 0.4 * math.sqrt(rho_g * area * m33) if s.heave_damping is None else s.heave_damping
-    pitch = 0.4 * math.sqrt(rho_g * volume * gm_l * J22) if s.pitch_damping is None else s.pitch_damping
+    heave = _damping(rho_g * area, m33) if s.heave_damping is None else s.heave_damping
+    pitch = _damping(rho_g * volume * gm_l, J22) if s.pitch_damping is None else s.pitch_damping
     six = SixDof(m33, J22, volume, area, gm_l, heave, pitch)
     return dataclasses.replace(boat, six_dof=six)

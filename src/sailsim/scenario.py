@@ -114,7 +114,8 @@ class Actuators:
 
     A servo makes each angle a state: ``delta_dot = clip((command - delta) / time_constant, -rate_max,
     rate_max)``, a first-order lag that is also rate-limited (``rate_max = inf`` for a pure lag).
-    Its ``delta_dot`` enters the apparent velocities of the sail and rudder (eqs. 1, 3).
+    Its ``delta_dot`` enters the apparent velocities of the sail and rudder (eqs. 1, 3).  The servo
+    angles start from ``[initial] delta_s, delta_r``, 0 (centred) where not given.
     """
 
     kind: str = param("ideal", unit="-", check="any", doc='"ideal" or "servo"')

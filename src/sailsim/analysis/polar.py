@@ -49,8 +49,6 @@ __all__ = ["KNOT", "PolarOptions", "Polar", "polar_scenario", "speed_polar", "ke
 #: One knot in m/s (display boundary only).
 KNOT = 1852.0 / 3600.0
 
-#: Columns of a polar, one row per ``(tws, twa)``.
-POLAR_COLUMNS = ("tws", "twa", "speed", "delta_s", "leeway", "delta_r", "heading_error", "sailable")
 #: Columns of the runs, one row per ``(tws, twa, delta_s)``.
 CASE_COLUMNS = ("tws", "twa", "sail", "speed", "delta_s", "leeway", "delta_r", "u", "heading_error",
                 "change", "steady", "held", "valid")

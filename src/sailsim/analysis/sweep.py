@@ -249,7 +249,7 @@ def _single_summary(scenario) -> tuple[float, float, float, bool]:
     """``final_speed, mean_speed, final_heading_error, success`` of a run of :func:`sailsim.sim.simulate`."""
     result = simulate(scenario)
     t, speed = result.t, result["speed"]
-    last = t >= 0.75 * scenario.t_final - 1e-9
+    last = t > 0.75 * scenario.t_final + 1e-9  # the last quarter (3 T / 4, T], as the batched runs average
     error = float(wrap_angle(result["psi"][-1] - result["psi_ref"][-1])) if "psi_ref" in result.names else math.nan
     return float(speed[-1]), float(np.mean(speed[last])), error, result.success
 

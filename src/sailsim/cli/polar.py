@@ -10,8 +10,7 @@ import numpy as np
 
 from ..analysis.equilibrium import equilibrium_polar
 from ..analysis.polar import PolarOptions, key_figures, speed_polar, write_table
-from ..io import write_columns
-from ..io import InputError
+from ..io import InputError, write_columns
 from ..plot import plot_polar
 from .arguments import add_boat_and_model, boat_of, float_list, positive
 from .progress import ProgressBar

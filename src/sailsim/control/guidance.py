@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..physics.frames import to_body, wrap_angle
+from ..physics.frames import direction_from, to_inertial, wrap_angle, yawed
 
 __all__ = ["REACH", "BEAT", "RUN", "RECOVER", "HOLD", "MODES", "GuidanceState", "Observation", "initial_state",
            "guide", "Guidance"]
@@ -157,9 +157,9 @@ class Guidance:
     def observe(self, plant, wind, current) -> Observation:
         """The :class:`Observation` of plant state ``plant`` ``(n,)`` in ``wind``, ``current`` (inertial (3,), m/s)."""
         kin = self.kinematics(plant)
-        through_water = kin.v - to_body(kin.R, np.asarray(current))
+        through_water = yawed(plant[2], to_inertial(kin.R, kin.v) - np.asarray(current))
         return Observation(float(plant[0]), float(plant[1]), float(plant[2]),
-                           math.hypot(through_water[0], through_water[1]), math.atan2(-wind[1], -wind[0]))
+                           math.hypot(through_water[0], through_water[1]), float(direction_from(np.asarray(wind))))
 
     def initial(self, t, plant, wind, current) -> GuidanceState:
         return initial_state(self.observe(plant, wind, current))

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..models import get_model
-from ..physics.frames import namespace, to_body
+from ..physics.frames import namespace, to_body, to_inertial, yawed
 from .reference import heading_reference
 from .sail import optimal_sail_angle
 
@@ -107,7 +107,7 @@ def heading_commands(control, boat, environment, kinematics, wind, current, t, p
     ``(..., 3)`` (m/s); ``c_hat`` ``(...)`` (rad/s^2); ``reference`` ``(psi_r, psi_r_dot, psi_r_ddot)``
     (rad, rad/s, rad/s^2), by default ``control.reference`` at ``t``.  Uses ``psi``, ``r`` (as ``omega_3``) and the
     body velocity ``v``: the rudder allocation's ``|v|`` is the horizontal speed through the water
-    ``|(v - v_c)_1,2|`` (body x-y components); the sail rule's apparent velocity is the paper's
+    ``|(R v - v_c)_1,2|`` (horizontal); the sail rule's apparent velocity is the paper's
     ``v_as = v - v_w`` taken at G (body frame), not at the sail's centre of effort.
     """
     xp = namespace(plant)
@@ -115,7 +115,7 @@ def heading_commands(control, boat, environment, kinematics, wind, current, t, p
     law = backstepping(plant[..., 2], plant[..., 5], c_hat, psi_r, psi_r_dot, psi_r_ddot,
                        control.k1, control.k2, control.k3, control.k4)
     kin = kinematics(plant)
-    through_water = kin.v - to_body(kin.R, current)
+    through_water = yawed(plant[..., 2], to_inertial(kin.R, kin.v) - current)
     speed = xp.sqrt(through_water[..., 0] ** 2 + through_water[..., 1] ** 2)
     delta_r, saturated = rudder_allocation(law.u, speed, boat, environment.rho_water)
     if isinstance(control.sail, str):  # "optimal"; else a fixed angle, a float or per-boat array

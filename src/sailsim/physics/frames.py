@@ -14,7 +14,7 @@ import numpy as np
 __all__ = [
     "namespace", "E1", "E2", "E3", "dot", "cross", "norm", "skew", "scalar",
     "rot_x", "rot_y", "rot_z", "euler_zyx", "to_body", "to_inertial",
-    "foil_axes", "wrap_angle", "wind_velocity",
+    "foil_axes", "wrap_angle", "wind_velocity", "direction_from", "yawed",
 ]
 
 
@@ -141,3 +141,19 @@ def wind_velocity(speed, direction):
     speed = xp.asarray(speed, dtype=xp.float64)
     direction = xp.asarray(direction, dtype=xp.float64)
     return xp.stack([-speed * xp.cos(direction), -speed * xp.sin(direction), xp.zeros_like(speed * direction)], axis=-1)
+
+
+def direction_from(velocity):
+    """Where a horizontal flow of inertial velocity ``(..., 3)`` comes FROM, measured like psi (rad):
+    the inverse of :func:`wind_velocity`'s direction."""
+    xp = namespace(velocity)
+    return xp.atan2(-velocity[..., 1], -velocity[..., 0])
+
+
+def yawed(psi, vector_inertial):
+    """The horizontal components ``(..., 2)`` of an inertial vector in the yawed, un-heeled frame
+    ``R_psi`` (forward, to port): for the velocity of G, the paper's ``V_long, V_lat`` (3.2.2)."""
+    xp = namespace(psi, vector_inertial)
+    c, s = xp.cos(psi), xp.sin(psi)
+    x, y = vector_inertial[..., 0], vector_inertial[..., 1]
+    return xp.stack([c * x + s * y, c * y - s * x], axis=-1)

@@ -54,19 +54,12 @@ def unbatchable(scenario, dt: float) -> str | None:
     return None
 
 
-def _servo_angles_given(scenario) -> bool:
-    """Whether the run starts from given servo angles (a resolved scenario always has them), else from
-    the first commands."""
-    return scenario.actuators.kind == "servo" and "delta_s" in scenario.initial and "delta_r" in scenario.initial
-
-
 def batch_key(scenario) -> tuple:
-    """What scenarios run in one batch must share: model, force mode, actuator kind (and whether the
-    servo angles start given), duration, control mode and sampling, sail rule kind and the reference's
+    """What scenarios run in one batch must share: model, force mode, actuator kind, duration, control mode and sampling, sail rule kind and the reference's
     length.  Equal keys: one batch."""
     control = scenario.control
     heading = control.mode == "heading"
-    return (scenario.model, scenario.forces, scenario.actuators.kind, _servo_angles_given(scenario),
+    return (scenario.model, scenario.forces, scenario.actuators.kind,
             scenario.t_final, control.mode, heading and control.sampling, heading and control.sail == "optimal",
             heading and len(control.reference.times))
 
@@ -92,7 +85,8 @@ def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", m
     if backend not in BACKENDS:
         raise ValueError(f"backend {backend!r}: expected one of {', '.join(BACKENDS)}")
     model = get_model(first.model)
-    names = model.state_names + (("delta_s", "delta_r") if _servo_angles_given(first) else ())
+    # servo angles start from [initial], centred where not given (as in sim.simulate)
+    names = model.state_names + (("delta_s", "delta_r") if first.actuators.kind == "servo" else ())
     state0 = np.array([[s.initial.get(name, 0.0) for name in names] for s in scenarios])
     boat = stack_boats([s.boat for s in scenarios])
     environment, actuators, wind, current, control = (

@@ -15,12 +15,14 @@ from ..control import make_controller
 from ..environment import current_model, wind_series
 from ..models import Inputs, get_model
 from ..models.actuators import saturate, servo_rate
+from ..presets import complete_six_dof
+from ..scenario import SOLVER_METHODS
 from .diagnostics import diagnostics
 from .result import Result
 
 __all__ = ["simulate", "output_times", "initial_plant_state"]
 
-_SOLVERS = {name: getattr(scipy.integrate, name) for name in ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")}
+_SOLVERS = {name: getattr(scipy.integrate, name) for name in SOLVER_METHODS}
 
 
 def output_times(t_final: float, output_dt: float) -> np.ndarray:
@@ -41,7 +43,8 @@ def simulate(scenario) -> Result:
     and the rows computed before the failure.
     """
     model = get_model(scenario.model)
-    boat, environment = scenario.boat, scenario.environment
+    environment = scenario.environment
+    boat = complete_six_dof(scenario.boat, environment)
     limits, actuators = boat.limits, scenario.actuators
     exact = scenario.forces == "exact"
     wind, current = wind_series(scenario.wind, scenario.t_final), current_model(scenario.current)  # functions of t
@@ -82,8 +85,7 @@ def simulate(scenario) -> Result:
 
     act0 = []
     if servo:
-        cmd_s, cmd_r = commanded(0.0, plant0, ctrl0)
-        act0 = [scenario.initial.get("delta_s", float(cmd_s)), scenario.initial.get("delta_r", float(cmd_r))]
+        act0 = [scenario.initial.get("delta_s", 0.0), scenario.initial.get("delta_r", 0.0)]  # centred unless given
     y0 = np.concatenate([plant0, np.asarray(act0, dtype=float), np.asarray(ctrl0, dtype=float)])
 
     times = output_times(scenario.t_final, scenario.output_dt)
