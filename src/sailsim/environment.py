@@ -119,10 +119,16 @@ def wind_series(wind, t_final: float, count: int | None = None) -> WindSeries:
     return WindSeries(np.array(times), *(np.broadcast_to(np.array(v), shape + (len(times),)) for v in (speed, direction)))
 
 
+def horizontal_vector(north_west):
+    """An inertial vector ``(..., 3)`` from its horizontal components ``[north, west]`` ``(..., 2)``."""
+    north_west = np.asarray(north_west, dtype=float)
+    return np.concatenate([north_west, np.zeros(north_west.shape[:-1] + (1,))], axis=-1)
+
+
 def current_model(current) -> SinusoidalCurrent:
     """The :class:`SinusoidalCurrent` of a ``[current]`` model (:class:`sailsim.params.Current` or
     :class:`sailsim.params.TidalCurrent`); a constant current has amplitude 0."""
     amplitude = getattr(current, "amplitude", (0.0, 0.0))
     omega = 2.0 * math.pi / current.period if current.model == "tidal" else 0.0
-    return SinusoidalCurrent(np.array([*current.velocity, 0.0]), np.array([*amplitude, 0.0]), omega,
+    return SinusoidalCurrent(horizontal_vector(current.velocity), horizontal_vector(amplitude), omega,
                         getattr(current, "phase", 0.0))

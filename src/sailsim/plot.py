@@ -49,7 +49,7 @@ def plot_track(result, path, arrows: int = 12) -> Path:
               angles="xy", pivot="tail", scale=14, width=0.006, label="heading (bow direction)")
     ax.plot(east[0], north[0], "o", color="tab:green", label="start")
     ax.plot(east[-1], north[-1], "s", color="tab:red", label="end")
-    tws, direction = float(result["tws"][0]), float(result["twa"][0] + psi[0])
+    tws, direction = float(result["tws"][0]), float(result["twd"][0])
     if tws > 0:  # where the wind blows to: -(cos, sin)(direction) in North-West, i.e. East = sin, North = -cos
         dx, dy = 0.08 * math.sin(direction), -0.08 * math.cos(direction)
         ax.annotate("", xy=(0.12 + dx, 0.88 + dy), xytext=(0.12 - dx, 0.88 - dy), xycoords="axes fraction",

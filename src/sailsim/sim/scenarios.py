@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.batched import BatchedHeadingController
+from ..environment import horizontal_vector
 from ..models import get_model
 from ..physics.frames import wind_velocity
 from .batch import BatchResult, simulate_batch, stack_boats, stack_dataclasses
@@ -93,8 +94,7 @@ def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", m
         stack_dataclasses([getattr(s, name) for s in scenarios])
         for name in ("environment", "actuators", "wind", "current", "control"))
     wind = wind_velocity(wind.speed, wind.direction)
-    velocity = np.asarray(current.velocity, dtype=float)
-    current = np.concatenate([velocity, np.zeros(velocity.shape[:-1] + (1,))], axis=-1)
+    current = horizontal_vector(current.velocity)
     options = {}
     if control.mode == "heading":
         options["controller"] = BatchedHeadingController(control, boat, environment, first.model, wind, current)
