@@ -243,3 +243,21 @@ def test_initial_names_are_the_models_state_names():
     from sailsim.models import MODELS
 
     assert {name: MODELS[name].state_names for name in MODELS} == STATE_NAMES
+
+
+def test_every_example_file_loads():
+    from pathlib import Path
+
+    from sailsim.analysis.sweep import load_sweep
+    from sailsim.io import load_boat, load_scenario
+
+    examples = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.toml"))
+    assert len(examples) >= 7
+    for path in examples:
+        text = path.read_text()
+        if path.name == "sweep.toml":
+            assert len(load_sweep(path).axes) == 2
+        elif "[boat]" not in text:
+            load_boat(path)
+        else:
+            load_scenario(path)
