@@ -68,9 +68,35 @@ def test_a_window_without_rows_is_refused():
         speed_polar(DEFAULT_BOAT, [5.0], [1.0], [0.5], options=dataclasses.replace(SERIAL, t_final=2.0, window=0.5))
 
 
+def test_the_batched_engine_gives_the_scipy_polar():
+    """Both engines on a small grid, judged by the same criterion: speeds within 1 %, the same flags."""
+    args = (DEFAULT_BOAT, [5.0], np.radians([0.0, 30.0, 60.0, 120.0, 180.0]), np.radians([15.0, 60.0]))
+    options = dataclasses.replace(SERIAL, t_final=20.0, window=5.0)
+    batched = speed_polar(*args, options=options)
+    scipy = speed_polar(*args, options=dataclasses.replace(options, engine="scipy"))
+    for name in ("steady", "held", "valid"):
+        np.testing.assert_array_equal(batched.cases[name], scipy.cases[name])
+    np.testing.assert_array_equal(batched["sailable"], scipy["sailable"])
+    assert batched["sailable"].sum() >= 3  # the grid has sailable points
+    np.testing.assert_allclose(batched.cases["speed"], scipy.cases["speed"], rtol=0.01, atol=1e-3)
+    np.testing.assert_allclose(batched["speed"], scipy["speed"], rtol=0.01)
+
+
+def test_cases_the_batched_engine_cannot_run_go_to_scipy():
+    """An output_dt that is no multiple of dt: the batched engine cannot give the rows; scipy runs them."""
+    args = (DEFAULT_BOAT, [5.0], [math.radians(90.0)], [math.radians(45.0)])
+    options = dataclasses.replace(SERIAL, t_final=8.0, window=2.0)
+    odd = speed_polar(*args, options=dataclasses.replace(options, dt=0.3))
+    scipy = speed_polar(*args, options=dataclasses.replace(options, engine="scipy"))
+    for name in odd.cases:
+        np.testing.assert_array_equal(odd.cases[name], scipy.cases[name])
+    with pytest.raises(ValueError, match="engine"):
+        speed_polar(*args, options=dataclasses.replace(options, engine="euler"))
+
+
 def test_processes_give_the_serial_result():
     args = (DEFAULT_BOAT, [4.0], np.radians([50.0, 120.0]), np.radians([30.0]))
-    options = dataclasses.replace(SERIAL, t_final=10.0, window=2.5)
+    options = dataclasses.replace(SERIAL, t_final=10.0, window=2.5, engine="scipy")
     serial = speed_polar(*args, options=options)
     pooled = speed_polar(*args, options=dataclasses.replace(options, workers=2))
     for name in serial.cases:
@@ -139,7 +165,7 @@ def test_the_progress_bar_draws_on_a_terminal_only():
 def test_polar_command_writes_its_files(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["polar", "--tws", "4,6", "--twa-step-deg", "90", "--sail-step-deg", "45", "--t-final", "8",
-                 "--workers", "1", "--out", str(out)]) == 0
+                 "--workers", "1", "--engine", "scipy", "--out", str(out)]) == 0
     for name in ("polar.csv", "polar_optimal.csv", "polar_cases.csv", "polar.pol", "polar.png"):
         assert (out / name).stat().st_size > 0
     tws_kn, twa_deg, _ = read_table(out / "polar.pol")
@@ -149,7 +175,8 @@ def test_polar_command_writes_its_files(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [["--tws", "-1"], ["--twa-step-deg", "x"], ["--sail-step-deg", "0"],
-                                  ["--boat", "missing.toml"], ["--workers", "0"], ["--t-final", "2"]])
+                                  ["--boat", "missing.toml"], ["--workers", "0"], ["--t-final", "2"],
+                                  ["--engine", "euler"]])
 def test_polar_command_rejects_bad_values_with_status_2(tmp_path, argv, capsys):
     try:
         status = main(["polar", *argv, "--out", str(tmp_path)])

@@ -19,6 +19,14 @@ run is valid (head to wind: the sail gives no forward force, the boat stops, fal
 the speed is 0 and the angles NaN (``sailable = 0``).  With ``sail = "optimal"`` each ``(tws, twa)`` has one
 run, sail trimmed by the rule of section 4.2: the optimal-sail polar.
 
+Engines (``PolarOptions.engine``): ``"batched"`` (the default) runs the cases together on the fixed-step
+engine (:func:`sailsim.sim.simulate_scenarios`: RK4 at ``PolarOptions.dt``, the continuous heading law
+sampled every step), its history recorded every ``output_dt``, one batch per
+:func:`sailsim.sim.scenarios.batch_key`; cases that engine cannot run (:func:`sailsim.sim.scenarios.unbatchable`,
+or an ``output_dt`` that is not a multiple of ``dt``) and ``"scipy"`` run one :func:`sailsim.sim.simulate`
+each (the scenario's variable-step solver).  Either way each case is judged by the same function on the
+rows at ``output_dt``.
+
 Files: ``polar.csv`` (one row per ``(tws, twa)``, SI units and rad), the runs' CSV, and the
 tab-separated table of sailing software (OpenCPN, qtVlm, Expedition): first cell ``TWA\\TWS``, wind
 speeds in knots across, true wind angles in degrees down, boat speeds in knots.
@@ -41,9 +49,11 @@ from ..params import Boat, Environment, Wind
 from ..physics.frames import wrap_angle
 from ..presets import complete_six_dof
 from ..scenario import HeadingControl, HeadingReference, Scenario
-from ..sim import simulate
+from ..sim import simulate, simulate_scenarios
+from ..sim.result import Result
+from ..sim.scenarios import batch_key, unbatchable
 
-__all__ = ["KNOT", "PolarOptions", "Polar", "polar_scenario", "speed_polar", "key_figures",
+__all__ = ["KNOT", "ENGINES", "PolarOptions", "Polar", "polar_scenario", "speed_polar", "key_figures",
            "write_table", "read_table"]
 
 #: One knot in m/s (display boundary only).
@@ -63,7 +73,9 @@ class PolarOptions:
     heading error that counts as held; ``initial_speed`` (m/s) the surge at the start; ``output_dt``
     (s) the sampling of each run; ``workers`` the processes (None: one per CPU; 1: none); ``k4``
     (1/s) the gain of the disturbance estimate (0: the paper's setting, which leaves a steady heading
-    error: the default boat bears away by up to 6 deg in 6 m/s of wind; ``k4 > 0`` removes it).
+    error: the default boat bears away by up to 6 deg in 6 m/s of wind; ``k4 > 0`` removes it);
+    ``engine``: ``"batched"`` (fixed-step RK4 at ``dt`` (s), all cases in one batch, ``workers`` unused)
+    or ``"scipy"`` (one variable-step solve per case) (see the module docstring).
     """
 
     t_final: float = 30.0
@@ -77,6 +89,8 @@ class PolarOptions:
     forces: str = "exact"
     workers: int | None = None
     k4: float = 0.0
+    engine: str = "batched"
+    dt: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -121,10 +135,19 @@ def polar_scenario(boat: Boat, model: str, options: PolarOptions, tws: float, tw
                                reference=HeadingReference(times=(0.0,), headings=(psi_r,))))
 
 
+#: ``PolarOptions.engine`` -> how the cases run.
+ENGINES = ("batched", "scipy")
+
+
 def _run(boat: Boat, model: str, options: PolarOptions, tws: float, twa: float, sail) -> dict[str, float]:
-    """One run of the polar (see the module docstring): its figures, a row of ``CASE_COLUMNS``."""
+    """One run of the polar on the scipy path: its figures, a row of ``CASE_COLUMNS``."""
+    return _judge(simulate(polar_scenario(boat, model, options, tws, twa, sail)), options, tws, twa, sail)
+
+
+def _judge(result: Result, options: PolarOptions, tws: float, twa: float, sail) -> dict[str, float]:
+    """The figures of one run (see the module docstring) from its rows, whichever engine made them:
+    a row of ``CASE_COLUMNS``."""
     psi_r = -twa
-    result = simulate(polar_scenario(boat, model, options, tws, twa, sail))
     row = {"tws": tws, "twa": twa, "sail": math.nan if sail == "optimal" else float(sail)}
     if not result.success:
         return row | {name: math.nan for name in CASE_COLUMNS[3:-3]} | {"steady": 0.0, "held": 0.0, "valid": 0.0}
@@ -146,6 +169,29 @@ def _run_packed(task) -> dict[str, float]:
     return _run(*task)
 
 
+def _run_batched(tasks, options: PolarOptions, progress) -> dict[int, dict[str, float]]:
+    """The tasks the batched engine can run, one batch per :func:`batch_key`: index -> row.  The others
+    are left out (for the scipy path)."""
+    record = round(options.output_dt / options.dt)
+    if record < 1 or abs(record * options.dt - options.output_dt) > 1e-9 * options.output_dt:
+        return {}  # the rows at output_dt are not steps of the engine
+    groups: dict[tuple, list[tuple[int, Scenario]]] = {}
+    for i, task in enumerate(tasks):
+        scenario = polar_scenario(*task)
+        if unbatchable(scenario, options.dt) is None:
+            groups.setdefault(batch_key(scenario), []).append((i, scenario))
+    rows: dict[int, dict[str, float]] = {}
+    for members in groups.values():
+        batch = simulate_scenarios([scenario for _, scenario in members], dt=options.dt, mean_columns=(),
+                                   record_every=record)
+        for k, (i, _) in enumerate(members):
+            _, _, _, tws, twa, sail = tasks[i]
+            rows[i] = _judge(batch.trajectory(k), options, tws, twa, sail)
+        if progress:
+            progress(len(rows), len(tasks))
+    return rows
+
+
 def speed_polar(boat: Boat, tws, twa, sail, model: str = "3dof", options: PolarOptions = PolarOptions(),
                 progress: Callable[[int, int], None] | None = None) -> Polar:
     """The speed polar of ``boat`` by simulation (module docstring).
@@ -153,9 +199,12 @@ def speed_polar(boat: Boat, tws, twa, sail, model: str = "3dof", options: PolarO
     ``tws``: true wind speeds (m/s, ``(m,)``); ``twa``: true wind angles (rad, ``(n,)``, from the bow,
     positive from port); ``sail``: sail-angle magnitudes ``|delta_s|`` (rad, ``(k,)``), or ``"optimal"``
     for the sail rule of section 4.2; ``model``: ``"3dof"``, ``"4dof"`` or ``"6dof"``.  ``progress(done,
-    total)`` is called as runs finish.  Runs are spread over ``options.workers`` processes.  A ``window``
-    outside ``[output_dt, t_final / 2]`` raises ValueError.
+    total)`` is called as runs finish.  ``options.engine`` picks the engine (module docstring); runs on the
+    scipy path are spread over ``options.workers`` processes.  A ``window`` outside ``[output_dt,
+    t_final / 2]`` or an unknown engine raises ValueError.
     """
+    if options.engine not in ENGINES:
+        raise ValueError(f"engine {options.engine!r}: expected one of {', '.join(ENGINES)}")
     if not options.output_dt <= options.window <= options.t_final / 2:
         raise ValueError(f"window = {options.window!r} s: expected between output_dt = {options.output_dt!r} s and "
                          f"t_final / 2 = {options.t_final / 2!r} s (two windows, each with a row)")
@@ -164,6 +213,20 @@ def speed_polar(boat: Boat, tws, twa, sail, model: str = "3dof", options: PolarO
     sails = ["optimal"] if isinstance(sail, str) and sail == "optimal" else [float(x) for x in np.atleast_1d(sail)]
     boat = complete_six_dof(boat, options.environment)
     tasks = [(boat, model, options, s, a, d) for s in tws for a in twa for d in sails]
+    done = _run_batched(tasks, options, progress) if options.engine == "batched" else {}
+    left = [i for i in range(len(tasks)) if i not in done]
+    for i, row in zip(left, _run_scipy([tasks[i] for i in left], options, progress, len(done), len(tasks))):
+        done[i] = row
+    rows = [done[i] for i in range(len(tasks))]
+    cases = {name: np.array([row[name] for row in rows]) for name in CASE_COLUMNS}
+    return Polar(columns=_envelope(cases, len(sails)), cases=cases)
+
+
+def _run_scipy(tasks, options: PolarOptions, progress, before: int, total: int):
+    """The rows of ``tasks`` on the scipy path, in order, over ``options.workers`` processes; ``progress``
+    counts from ``before`` of ``total``."""
+    if not tasks:
+        return []
     workers = min(options.workers or os.cpu_count() or 1, len(tasks))
     rows = []
     if workers > 1:
@@ -173,14 +236,13 @@ def speed_polar(boat: Boat, tws, twa, sail, model: str = "3dof", options: PolarO
             for row in pool.map(_run_packed, tasks, chunksize=max(1, len(tasks) // (8 * workers))):
                 rows.append(row)
                 if progress:
-                    progress(len(rows), len(tasks))
+                    progress(before + len(rows), total)
     else:
         for task in tasks:
             rows.append(_run_packed(task))
             if progress:
-                progress(len(rows), len(tasks))
-    cases = {name: np.array([row[name] for row in rows]) for name in CASE_COLUMNS}
-    return Polar(columns=_envelope(cases, len(sails)), cases=cases)
+                progress(before + len(rows), total)
+    return rows
 
 
 def _envelope(cases: dict[str, np.ndarray], per_point: int) -> dict[str, np.ndarray]:

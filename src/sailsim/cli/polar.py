@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.equilibrium import equilibrium_polar
-from ..analysis.polar import PolarOptions, key_figures, speed_polar, write_table
+from ..analysis.polar import ENGINES, PolarOptions, key_figures, speed_polar, write_table
 from ..io import InputError, write_columns
 from ..plot import plot_polar
 from .arguments import add_boat_and_model, boat_of, float_list, positive
@@ -44,8 +44,11 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--t-final", type=positive, default=PolarOptions.t_final, metavar="S",
                         help=f"duration of each run, s; the steady speed is judged on its last quarter "
                              f"(default: {PolarOptions.t_final:g})")
+    parser.add_argument("--engine", choices=ENGINES, default=PolarOptions.engine,
+                        help=f"batched (all runs together, RK4 at dt = {PolarOptions.dt:g} s, default) or scipy "
+                             "(one variable-step solve per run)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="processes (default: one per CPU)")
+                        help="processes of the scipy engine (default: one per CPU)")
     parser.add_argument("--out", default="out", help="output directory (default: out)")
     parser.set_defaults(run=run)
 
@@ -83,7 +86,7 @@ def run(args) -> int:
     twa = grid_deg(args.twa_step_deg, 180.0)
     sails = grid_deg(args.sail_step_deg, math.degrees(boat.limits.delta_s_max))
     options = dataclasses.replace(PolarOptions(), t_final=args.t_final, window=args.t_final / 4,
-                                  workers=args.workers)
+                                  workers=args.workers, engine=args.engine)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.method == "equilibrium":

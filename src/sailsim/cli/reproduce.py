@@ -25,7 +25,7 @@ def add_parser(subparsers) -> None:
                     "settings (3-DOF model, default boat, true wind 5 m/s) and write every CSV, figure and "
                     "DIR/summary.md with the key figures.")
     parser.add_argument("--out", default="out", help="output directory (default: out)")
-    parser.add_argument("--workers", type=int, default=None, metavar="N", help="processes (default: one per CPU)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N", help="processes of the scipy engine (default: one per CPU)")
     parser.set_defaults(run=run)
 
 
@@ -45,7 +45,9 @@ def summary(wall: float, options: PolarOptions, polar, optimal, step, metrics, f
         "## Speed polar (Fig. 3)", "",
         f"True wind {', '.join(f'{s:g}' for s in TWS)} m/s; true wind angles 0-180 deg every {TWA_STEP_DEG:g} deg; "
         f"sail angles |delta_s| from 0 to the sail limit every {SAIL_STEP_DEG:g} deg, on the leeward side. "
-        f"Each run: {options.t_final:g} s from {options.initial_speed:g} m/s on the heading, held by the "
+        f"Each run: {options.t_final:g} s from {options.initial_speed:g} m/s on the heading "
+        + (f"(batched engine, RK4 at dt = {options.dt:g} s)" if options.engine == "batched" else "(scipy solve_ivp)")
+        + ", held by the "
         f"heading controller with k4 = 0. Steady speed: the mean over the last {options.window:g} s; a run "
         f"counts when it is steady (it differs from the mean of the {options.window:g} s before by at most "
         f"{100 * options.steady_tol:g} % + {options.speed_tol:g} m/s), holds the heading within "

@@ -66,14 +66,15 @@ def batch_key(scenario) -> tuple:
 
 
 def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", mean_columns=("speed",),
-                       mean_window: float | None = None) -> BatchResult:
+                       mean_window: float | None = None, record_every: int | None = None) -> BatchResult:
     """Run the N ``scenarios`` (of one :func:`batch_key`, none :func:`unbatchable`) as one batch.
 
     ``dt``: the fixed RK4 step (s); ``backend``: ``"numpy"`` or ``"jax"``
     (:func:`sailsim.sim.jax_backend.simulate_batch_jax`); ``mean_columns`` (see
     :func:`sailsim.sim.simulate_batch`) averaged over the last ``mean_window`` seconds (default: the
-    last quarter of ``t_final``, rounded to whole steps).  Returns the :class:`BatchResult`, boat ``i``
-    the scenario ``i``; its ``history`` is empty (summaries only).
+    last quarter of ``t_final``, rounded to whole steps); ``record_every``: keep every k-th step as
+    history (None: summaries only).  Returns the :class:`BatchResult`, boat ``i`` the scenario ``i``
+    (:meth:`BatchResult.trajectory` gives its recorded rows as a :class:`sailsim.sim.Result`).
     """
     scenarios = list(scenarios)
     first = scenarios[0]
@@ -109,4 +110,4 @@ def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", m
         run = simulate_batch
     return run(model, boat, state0, t_final=first.t_final, dt=dt, environment=environment, wind=wind,
                current=current, actuators=actuators, exact=first.forces == "exact",
-               mean_window=mean_window, mean_columns=mean_columns, **options)
+               mean_window=mean_window, mean_columns=mean_columns, record_every=record_every, **options)
