@@ -35,8 +35,8 @@ headings = [1.5, 1.0]
 
 AXES = """
 [[axis]]
-field = "wind.model"
-values = ["constant", "gusty"]
+field = "control.sampling"
+values = [10.0, 3.0]
 [[axis]]
 field = "wind.direction"
 start = -0.3
@@ -68,13 +68,14 @@ class Interrupt(Exception):
 
 
 def test_an_interrupted_sweep_resumed_writes_the_file_of_an_uninterrupted_one(tmp_path):
-    """12 cases in chunks of 5: the gusty ones run one by one with simulate(), the others batched.  A run
+    """12 cases in chunks of 5: those sampled at 3 Hz (a period not a multiple of dt) run one by one with
+    simulate(), the others batched.  A run
     cut after its first chunk, with half a row of the next written before the crash, then resumed, gives
     the uninterrupted run's results.csv byte for byte."""
     sweep = load_sweep(write_sweep(tmp_path))
     whole = run_sweep(sweep, tmp_path / "whole", chunk_size=5)
     assert (whole.cases, whole.chunks, whole.skipped, whole.batched, whole.failed) == (12, 3, 0, 6, 0)
-    assert whole.single == {"a time-varying wind (model 'gusty')": 6}
+    assert whole.single == {"the sample period 1 / 3.0 Hz is not a multiple of dt = 0.05 s": 6}
 
     def crash(done, total):
         if done:
@@ -85,21 +86,21 @@ def test_an_interrupted_sweep_resumed_writes_the_file_of_an_uninterrupted_one(tm
     results = tmp_path / "cut" / "results.csv"
     assert len(rows(results)) == 5
     with results.open("a") as handle:
-        handle.write("5,constant,0.0,")  # the crash came in the middle of the next chunk's rows
+        handle.write("5,10.0,0.0,")  # the crash came in the middle of the next chunk's rows
     resumed = run_sweep(sweep, tmp_path / "cut")
     assert (resumed.skipped, resumed.batched, sum(resumed.single.values())) == (1, 1, 6)
     assert results.read_bytes() == (tmp_path / "whole" / "results.csv").read_bytes()
     assert run_sweep(sweep, tmp_path / "cut").skipped == 3  # all done: nothing runs again
 
     table = rows(results)
-    assert list(table[0]) == ["case", "wind.model", "wind.direction", "control.k1", "final_speed", "mean_speed",
+    assert list(table[0]) == ["case", "control.sampling", "wind.direction", "control.k1", "final_speed", "mean_speed",
                               "final_heading_error", "success"]
     assert [r["case"] for r in table] == [str(i) for i in range(12)]
     assert [float(r["wind.direction"]) for r in table[:6]] == [-0.3, -0.3, 0.0, 0.0, 0.3, 0.3]
     assert all(r["success"] == "1" for r in table)
     # a batched row against simulate() of its case (RK45 at the scenario's rtol 1e-3): the same run
     scenario, values = case_scenario(sweep, 2)
-    assert values[:2] == ["constant", 0.0]
+    assert values[:2] == [10.0, 0.0]
     single = simulate(scenario)
     assert float(table[2]["final_speed"]) == pytest.approx(single["speed"][-1], rel=2e-3)
     error = math.remainder(single["psi"][-1] - 1.0, 2 * math.pi)

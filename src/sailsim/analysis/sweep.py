@@ -20,8 +20,8 @@ sweep is loaded.
 Cases run in chunks of ``chunk_size`` consecutive cases; in a chunk, the cases of equal
 :func:`sailsim.sim.scenarios.batch_key` run as one batch of the fixed-step engine (RK4, step ``dt``,
 summaries only; a continuous heading controller is sampled at every step), the others one by one with
-:func:`sailsim.sim.simulate` (missions, time-varying wind or current, durations or sample periods that
-are not multiples of ``dt``): :class:`SweepReport` says how many and why.
+:func:`sailsim.sim.simulate` (missions, durations or sample periods that are not multiples of ``dt``;
+time-varying wind and current run batched): :class:`SweepReport` says how many and why.
 
 Results: ``DIR/results.csv``, one row per case, rows appended (and synced to disk) as chunks finish:
 ``case``, the swept values (each column named by its dotted field), ``final_speed`` (speed over ground
@@ -257,7 +257,8 @@ def _single_summary(scenario) -> tuple[float, float, float, bool]:
 def _batch_summaries(scenarios, dt: float, backend: str) -> list[tuple[float, float, float, bool]]:
     """The same figures for scenarios of one batch key, run as one batch."""
     batch = simulate_scenarios(scenarios, dt=dt, backend=backend)
-    final_speed = diagnostics(batch.model, batch.final, batch.wind, batch.current)["speed"]
+    t_final = scenarios[0].t_final
+    final_speed = diagnostics(batch.model, batch.final, batch.wind_at(t_final), batch.current_at(t_final))["speed"]
     rows = []
     for k, scenario in enumerate(scenarios):
         error = math.nan

@@ -6,6 +6,12 @@ unchanged, so the physics is the single-boat path's.  Anything per boat is an ar
 axis N, anything shared a scalar (or a ``(3,)`` vector): boat parameters (:func:`stack_boats`,
 :func:`broadcast_boat`), wind and current, initial states, open-loop angles, controller gains.
 
+Wind and current are arrays (constant in time) or functions ``f(t) -> (N, 3)`` or ``(3,)`` of the time
+(s), such as :class:`sailsim.environment.WindSeries` and :class:`sailsim.environment.SinusoidalCurrent`:
+each Runge-Kutta stage evaluates them at its own time (RK4: ``t``, ``t + dt/2``, ``t + dt``), the
+diagnostics and means at the time of their step end.  A controller that needs them is given them
+itself (:class:`sailsim.control.batched.BatchedHeadingController` evaluates functions at its sample time).
+
 Controllers are sampled with a zero-order hold.  A controller is either
 
 - a callable ``controller(t, state) -> (delta_s, delta_r)``: ``t`` in s, ``state`` the plant states
@@ -99,7 +105,8 @@ class BatchResult:
     - ``means``: column name -> ``(N,)``, each the mean over the final window (NaN for failed boats);
     - ``success`` ``(N,)`` bool; ``t_failed`` ``(N,)``: time of the step that gave a non-finite state
       (NaN for boats that succeeded);
-    - ``wind``, ``current``: the inertial velocities used, ``(3,)`` or ``(N, 3)`` (m/s).
+    - ``wind``, ``current``: the inertial velocities used, ``(3,)`` or ``(N, 3)`` (m/s), or the functions
+      of ``t`` given (:meth:`wind_at`, :meth:`current_at` evaluate either).
     """
 
     model: Model
@@ -123,12 +130,22 @@ class BatchResult:
     def __len__(self) -> int:
         return self.final.shape[0]
 
+    def wind_at(self, t) -> np.ndarray:
+        """The true wind ``(N, 3)`` (m/s) at the time ``t`` (s)."""
+        return np.broadcast_to(np.asarray(_at(self.wind, float(t)), dtype=float), (len(self), 3))
+
+    def current_at(self, t) -> np.ndarray:
+        """The current ``(N, 3)`` (m/s) at the time ``t`` (s)."""
+        return np.broadcast_to(np.asarray(_at(self.current, float(t)), dtype=float), (len(self), 3))
+
     def trajectory(self, i: int) -> Result:
         """Boat ``i``'s recorded rows as a :class:`Result` (with the diagnostic columns), for CSV output."""
         names = self.state_names
         columns = {"t": self.t, **{name: self.states[:, i, k] for k, name in enumerate(names)},
                    "delta_s": self.delta_s[:, i], "delta_r": self.delta_r[:, i]}
-        wind, current = (np.broadcast_to(x, (len(self), 3))[i] for x in (self.wind, self.current))
+        wind, current = (np.array([velocity(t)[i] for t in self.t]).reshape(-1, 3) if callable(x)
+                         else np.broadcast_to(x, (len(self), 3))[i]
+                         for x, velocity in ((self.wind, self.wind_at), (self.current, self.current_at)))
         columns.update(diagnostics(self.model, self.states[:, i, :], wind, current))
         ok = bool(self.success[i])
         message = "ok" if ok else f"the state became non-finite at t = {self.t_failed[i]:.6g} s"
@@ -206,13 +223,21 @@ def broadcast_boat(boat: Boat, values: dict[str, Any]) -> Boat:
     return _replace_fields(boat, arrays, "")
 
 
-def rk_step(f: Callable, y, dt: float, method: str = "rk4"):
-    """One explicit Runge-Kutta step of ``y_dot = f(y)`` with the tableau ``METHODS[method]``."""
+def rk_step(f: Callable, y, dt: float, method: str = "rk4", t=None):
+    """One explicit Runge-Kutta step of ``y_dot = f(y)`` with the tableau ``METHODS[method]``; with a
+    start time ``t`` (s), of ``y_dot = f(s, y)``, each stage at its time ``s = t + c_i dt``
+    (``c_i`` the sum of its row)."""
     a, b = METHODS[method]
-    k = [f(y)]
+    call = (lambda c, z: f(z)) if t is None else (lambda c, z: f(t + c * dt, z))
+    k = [call(0.0, y)]
     for row in a:
-        k.append(f(y + dt * sum(c * ki for c, ki in zip(row, k) if c)))
+        k.append(call(sum(row), y + dt * sum(c * ki for c, ki in zip(row, k) if c)))
     return y + dt * sum(w * ki for w, ki in zip(b, k) if w)
+
+
+def _at(velocity, t):
+    """A wind or current at ``t`` (s): the array itself, or the function's value."""
+    return velocity(t) if callable(velocity) else velocity
 
 
 def _multiple(value: float, dt: float, name: str) -> int:
@@ -247,7 +272,7 @@ class _Engine:
         self.record_every = record_every
         self.n_rows = self.n_steps // record_every + 1 if record_every else 0
         self.boat, self.environment, self.actuators, self.exact = boat, environment, actuators, exact
-        self.wind, self.current = np.asarray(wind, dtype=float), np.asarray(current, dtype=float)
+        self.wind, self.current = (v if callable(v) else np.asarray(v, dtype=float) for v in (wind, current))
         if controller is None:
             controller = _OpenLoop(delta_s, delta_r)
         elif not hasattr(controller, "step"):
@@ -275,23 +300,23 @@ class _Engine:
         """Actual sail and rudder angles ``(N,)`` (rad): the servo states or the held commands."""
         return (y[:, self.n], y[:, self.n + 1]) if self.servo else (cmd_s, cmd_r)
 
-    def derivative(self, y, cmd_s, cmd_r):
-        """``y_dot`` of the integrated state ``(N, n)`` (``(N, n + 2)`` with servos)."""
+    def derivative(self, t, y, cmd_s, cmd_r):
+        """``y_dot`` of the integrated state ``(N, n)`` (``(N, n + 2)`` with servos) at the time ``t`` (s)."""
         n, act, boat = self.n, self.actuators, self.boat
+        wind, current = _at(self.wind, t), _at(self.current, t)
         if not self.servo:
-            return self.model.rhs(y, Inputs(cmd_s, cmd_r), boat, self.environment, self.wind, self.current,
-                                  self.exact)
+            return self.model.rhs(y, Inputs(cmd_s, cmd_r), boat, self.environment, wind, current, self.exact)
         xp = namespace(y)
         rate_s = servo_rate(y[:, n], cmd_s, act.sail_time_constant, act.sail_rate_max)
         rate_r = servo_rate(y[:, n + 1], cmd_r, act.rudder_time_constant, act.rudder_rate_max)
         plant_dot = self.model.rhs(y[:, :n], Inputs(y[:, n], y[:, n + 1], rate_s, rate_r), boat,
-                                   self.environment, self.wind, self.current, self.exact)
+                                   self.environment, wind, current, self.exact)
         return xp.concat([plant_dot, rate_s[:, None], rate_r[:, None]], axis=1)
 
     def advance(self, y, failed, t_failed, cmd_s, cmd_r, t_new):
         """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state."""
         xp = namespace(y)
-        new = rk_step(lambda z: self.derivative(z, cmd_s, cmd_r), y, self.dt, self.method)
+        new = rk_step(lambda s, z: self.derivative(s, z, cmd_s, cmd_r), y, self.dt, self.method, t_new - self.dt)
         bad = ~xp.all(xp.isfinite(new), axis=1) & ~failed
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
@@ -301,10 +326,11 @@ class _Engine:
         xp = namespace(y)
         return xp.concat([y[:, :self.n], xp.stack(self.angles(y, cmd_s, cmd_r), axis=1)], axis=1)
 
-    def summands(self, y, cmd_s, cmd_r):
-        """The values of ``mean_columns`` at one step end, a tuple of ``(N,)``."""
+    def summands(self, t, y, cmd_s, cmd_r):
+        """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""
         names, plant = self.model.state_names, y[:, :self.n]
-        extra = diagnostics(self.model, plant, self.wind, self.current) if set(self.mean_columns) - set(names) else {}
+        extra = (diagnostics(self.model, plant, _at(self.wind, t), _at(self.current, t))
+                 if set(self.mean_columns) - set(names) else {})
         extra["delta_s"], extra["delta_r"] = self.angles(y, cmd_s, cmd_r)
         return tuple(plant[:, names.index(c)] if c in names else extra[c] for c in self.mean_columns)
 
@@ -331,7 +357,8 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
       carry ``delta_s, delta_r`` as two more columns; else they start at the first commands);
     - ``method``: a key of :data:`METHODS`; ``t_final`` must be a multiple of ``dt``;
     - ``wind``, ``current``: inertial velocities (m/s), ``(3,)`` shared or ``(N, 3)``
-      (:func:`sailsim.physics.frames.wind_velocity` turns speed and direction into one);
+      (:func:`sailsim.physics.frames.wind_velocity` turns speed and direction into one), or functions
+      of ``t`` (s) returning them (:mod:`sailsim.environment`), evaluated at every stage time;
     - ``delta_s``, ``delta_r``: held angles (rad), scalars or ``(N,)``, used when ``controller`` is None;
     - ``controller``: a callable or a :class:`SampledController`, sampled every ``control_period``
       (default ``dt``; a multiple of ``dt``);
@@ -362,6 +389,6 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
             if record_every and step % record_every == 0:
                 history[step // record_every] = engine.row(y, cmd_s, cmd_r)
             if step > n_steps - engine.n_mean:
-                sums = [total + value for total, value in zip(sums, engine.summands(y, cmd_s, cmd_r))]
+                sums = [total + value for total, value in zip(sums, engine.summands(step * dt, y, cmd_s, cmd_r))]
     final_angles = tuple(np.array(a, dtype=float) for a in engine.angles(y, cmd_s, cmd_r))
     return engine.result(history, y, final_angles, sums, failed, t_failed)

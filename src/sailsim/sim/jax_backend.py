@@ -9,7 +9,10 @@ compiled once per configuration and shapes (the parameters are its arguments, se
 
 A controller must then be traceable: written with the array namespace of its inputs (``t`` is a
 traced scalar, ``state`` a JAX array), memory a pytree of arrays.  The run goes on the default JAX
-device (a GPU where one is installed).
+device (a GPU where one is installed).  Wind and current given as functions of ``t`` must be
+traceable too: :class:`sailsim.environment.WindSeries` and :class:`sailsim.environment.SinusoidalCurrent`
+are (named tuples, their arrays become arguments of the compiled run); another function is a constant
+of the compiled code.
 """
 
 from __future__ import annotations
@@ -95,7 +98,7 @@ def _compiled(static: tuple, skeleton):
                                             lambda: (memory, cmd_s, cmd_r))
             if n_mean:
                 sums = lax.cond(k > n_steps - n_mean,
-                                lambda: tuple(s + v for s, v in zip(sums, engine.summands(y, cmd_s, cmd_r))),
+                                lambda: tuple(s + v for s, v in zip(sums, engine.summands(t, y, cmd_s, cmd_r))),
                                 lambda: sums)
             return (y, memory, cmd_s, cmd_r, failed, t_failed, sums), None
 

@@ -6,6 +6,12 @@ engine (:func:`sailsim.sim.batch.simulate_batch`, or its JAX twin): every field 
 them is stacked into a per-boat array (:func:`sailsim.sim.batch.stack_dataclasses`).  What must be
 shared is :func:`batch_key`; what the engine cannot run at all is :func:`unbatchable`.
 
+Time-varying wind and current run batched too: each scenario's :func:`sailsim.environment.wind_series`
+(its own seed or schedule) is resampled onto the union of all their time grids, which reproduces every
+piecewise linear series exactly, and stacked into one :class:`sailsim.environment.WindSeries` ``(N, K)``;
+the currents become one :class:`sailsim.environment.SinusoidalCurrent` with per-boat constants.  The
+engine evaluates both at every Runge-Kutta stage time, the heading controller at its sample times.
+
 The engine takes fixed RK4 steps ``dt`` and keeps only summaries, so each scenario's ``[solver]`` and
 ``output_dt`` are not used.  A heading controller runs as :class:`sailsim.control.batched.BatchedHeadingController`:
 at its sample rate with ``sampling = f`` (the single-boat sampled run, to the integration error), and,
@@ -18,13 +24,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.batched import BatchedHeadingController
-from ..environment import horizontal_vector
+from ..environment import SinusoidalCurrent, WindSeries, current_model, wind_series
 from ..models import get_model
 from ..physics.frames import wind_velocity
 from .batch import BatchResult, simulate_batch, stack_boats, stack_dataclasses
 from .batch import _multiple as _steps
 
-__all__ = ["BACKENDS", "unbatchable", "batch_key", "simulate_scenarios"]
+__all__ = ["BACKENDS", "unbatchable", "batched_wind", "batched_current", "batch_key", "simulate_scenarios"]
 
 #: ``backend`` -> the engine that runs the batch.
 BACKENDS = ("numpy", "jax")
@@ -43,16 +49,36 @@ def unbatchable(scenario, dt: float) -> str | None:
     """Why the batched engine with step ``dt`` (s) cannot run ``scenario``, or None when it can."""
     if scenario.mission is not None:
         return "a mission (its guidance runs on the single-boat path only)"
-    for name in ("wind", "current"):
-        model = getattr(scenario, name).model
-        if model != "constant":
-            return f"a time-varying {name} (model {model!r})"
     if not _multiple(scenario.t_final, dt):
         return f"t_final = {scenario.t_final!r} s is not a multiple of dt = {dt!r} s"
     control = scenario.control
     if control.mode == "heading" and control.sampling != "continuous" and not _multiple(1.0 / control.sampling, dt):
         return f"the sample period 1 / {control.sampling!r} Hz is not a multiple of dt = {dt!r} s"
     return None
+
+
+def batched_wind(winds, t_final: float):
+    """One wind for N ``[wind]`` models on ``[0, t_final]`` (s): the inertial array ``(N, 3)`` when all are
+    constant, else a :class:`WindSeries` ``(N, K)`` on the union of their grids (exact: between two
+    points of the union every series is linear)."""
+    winds = list(winds)
+    if all(w.model == "constant" for w in winds):
+        return wind_velocity(np.array([w.speed for w in winds]), np.array([w.direction for w in winds]))
+    series = [wind_series(w, t_final) for w in winds]
+    times = np.unique(np.concatenate([s.times for s in series]))
+    return WindSeries(times, *(np.stack([np.interp(times, s.times, getattr(s, name)) for s in series])
+                               for name in ("speed", "direction")))
+
+
+def batched_current(currents):
+    """One current for N ``[current]`` models: the inertial array ``(N, 3)`` when all are constant, else a
+    :class:`SinusoidalCurrent` with ``(N, 3)`` velocities and amplitudes, ``(N,)`` pulsations and phases."""
+    models = [current_model(c) for c in currents]
+    velocity = np.stack([m.velocity for m in models])
+    if all(c.model == "constant" for c in currents):
+        return velocity
+    return SinusoidalCurrent(velocity, np.stack([m.amplitude for m in models]),
+                             np.array([m.omega for m in models]), np.array([m.phase for m in models]))
 
 
 def batch_key(scenario) -> tuple:
@@ -91,11 +117,10 @@ def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", m
     names = model.state_names + (("delta_s", "delta_r") if first.actuators.kind == "servo" else ())
     state0 = np.array([[s.initial.get(name, 0.0) for name in names] for s in scenarios])
     boat = stack_boats([s.boat for s in scenarios])
-    environment, actuators, wind, current, control = (
-        stack_dataclasses([getattr(s, name) for s in scenarios])
-        for name in ("environment", "actuators", "wind", "current", "control"))
-    wind = wind_velocity(wind.speed, wind.direction)
-    current = horizontal_vector(current.velocity)
+    environment, actuators, control = (
+        stack_dataclasses([getattr(s, name) for s in scenarios]) for name in ("environment", "actuators", "control"))
+    wind = batched_wind([s.wind for s in scenarios], first.t_final)
+    current = batched_current([s.current for s in scenarios])
     options = {}
     if control.mode == "heading":
         options["controller"] = BatchedHeadingController(control, boat, environment, first.model, wind, current)
