@@ -29,3 +29,19 @@ def with_hull(boat, **changes):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+def assert_one_line_input_error(path, parts, tmp_path, capsys):
+    """Loading the scenario file ``path`` raises a one-line InputError that starts with the file and
+    contains every string of ``parts``; ``sailsim simulate`` on it exits 2 printing that line."""
+    from sailsim.cli import main
+    from sailsim.io import InputError, load_scenario
+
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(str(path))
+    for part in parts:
+        assert part in message
+    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err

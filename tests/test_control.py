@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_one_line_input_error
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sailsim.cli import main
 from sailsim.control.heading import SPEED_FLOOR, backstepping, heading_commands, lyapunov, rudder_allocation
 from sailsim.control.reference import heading_reference, reference_breakpoints
 from sailsim.control.sail import optimal_sail_angle
-from sailsim.io import InputError, load_scenario, scenario_from_dict, scenario_to_toml
+from sailsim.io import load_scenario, scenario_from_dict, scenario_to_toml
 from sailsim.models import get_model
 from sailsim.physics.foils import foil_force, rudder_load
 from sailsim.physics.frames import wind_velocity
@@ -300,11 +300,4 @@ def test_bad_controller_input_is_one_line_naming_the_field_and_exits_2(tmp_path,
         text = text[:text.index("[control.reference]")]
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    with pytest.raises(InputError) as info:
-        load_scenario(path)
-    message = str(info.value)
-    assert "\n" not in message and message.startswith(str(path))
-    for part in parts:
-        assert part in message
-    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
-    assert message in capsys.readouterr().err
+    assert_one_line_input_error(path, parts, tmp_path, capsys)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_one_line_input_error
 
 from sailsim.analysis.mission import mission_summary
 from sailsim.cli import main
@@ -242,14 +243,7 @@ def test_bad_mission_input_gives_the_one_line_error_and_exit_2(tmp_path, capsys,
     lines = ['[boat]\npreset = "default"\n[mission]'] + [f"{k} = {_toml(v)}" for k, v in mission.items()]
     path = tmp_path / "mission.toml"
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(InputError) as info:
-        scenario_from_dict(tomllib.loads(path.read_text()), str(path))
-    message = str(info.value)
-    assert "\n" not in message and message.startswith(str(path))
-    for part in parts:
-        assert part in message
-    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
-    assert message in capsys.readouterr().err
+    assert_one_line_input_error(path, parts, tmp_path, capsys)
 
 
 BAD_OTHERS = {

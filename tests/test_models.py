@@ -70,14 +70,20 @@ def _kinetic_power(model, boat, state, state_dot):
             + np.sum(kin.omega * np.array([h.J11, s.J22, h.J33]) * omega_dot, axis=-1)), kin
 
 
+def _power_at_random_states(model, boat, env, rng):
+    """300 random states in a wind, held angles: the states, dT/dt by the model, kinematics and loads."""
+    states = _random_states(model, rng, 300)
+    wind = np.asarray([3.0, -1.0, 0.0])
+    dot = MODELS[model].rhs(states, Inputs(0.4, -0.2), boat, env, wind, STILL)
+    power, kin = _kinetic_power(model, boat, states, dot)
+    loads = component_loads(boat, env, kin.v, kin.omega, to_body(kin.R, wind), 0 * kin.v, 0.4, -0.2)
+    return states, power, kin, loads
+
+
 def test_3dof_kinetic_energy_balance_has_the_papers_extra_term(rng, env):
     """(17)-(18): dT/dt = work of the loads + (m22 - m11) r u v, the Munk moment's work that (14) leaves out."""
     boat = DEFAULT_BOAT
-    states = _random_states("3dof", rng, 300)
-    wind = np.asarray([3.0, -1.0, 0.0])
-    dot = MODELS["3dof"].rhs(states, Inputs(0.4, -0.2), boat, env, wind, STILL)
-    power, kin = _kinetic_power("3dof", boat, states, dot)
-    loads = component_loads(boat, env, kin.v, kin.omega, to_body(kin.R, wind), 0 * kin.v, 0.4, -0.2)
+    states, power, kin, loads = _power_at_random_states("3dof", boat, env, rng)
     work = np.sum(loads.force * kin.v, axis=-1) + np.sum(loads.torque * kin.omega, axis=-1)
     u, v, r = states[:, 3], states[:, 4], states[:, 5]
     assert np.allclose(power, work + (boat.hull.m22 - boat.hull.m11) * r * u * v, rtol=1e-10, atol=1e-10)
@@ -86,11 +92,7 @@ def test_3dof_kinetic_energy_balance_has_the_papers_extra_term(rng, env):
 def test_6dof_inertial_terms_do_no_work(rng, env):
     """(9): C_T(nu) is skew, so dT/dt is exactly the work of the loads, restoring and damping."""
     boat = DEFAULT_BOAT
-    states = _random_states("6dof", rng, 300)
-    wind = np.asarray([3.0, -1.0, 0.0])
-    dot = MODELS["6dof"].rhs(states, Inputs(0.4, -0.2), boat, env, wind, STILL)
-    power, kin = _kinetic_power("6dof", boat, states, dot)
-    loads = component_loads(boat, env, kin.v, kin.omega, to_body(kin.R, wind), 0 * kin.v, 0.4, -0.2)
+    states, power, kin, loads = _power_at_random_states("6dof", boat, env, rng)
     s, z, phi, theta = boat.six_dof, states[:, 6], states[:, 7], states[:, 8]
     buoyancy = env.rho_water * env.g * (s.displaced_volume - s.waterplane_area * z)
     f_res, t_res = restoring(kin.R, boat.hull.m * env.g, buoyancy, boat.hull.l_phi, s.gm_longitudinal, phi, theta)
