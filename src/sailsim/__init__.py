@@ -14,26 +14,32 @@ The names here are the ones most programs need: reading and building scenarios (
 >>> result.to_csv("trajectory.csv")  # doctest: +SKIP
 """
 
-from .builders import point_of_sail
-from .io import InputError, load_boat, load_scenario, scenario_from_dict, scenario_to_toml
-from .params import (
-    Boat,
-    Current,
-    Environment,
-    GustyWind,
-    Hull,
-    Keel,
-    Limits,
-    Rudder,
-    Sail,
-    ScheduledWind,
-    SixDof,
-    TidalCurrent,
-    Wind,
-)
-from .presets import DEFAULT_BOAT
-from .scenario import Actuators, HeadingControl, HeadingReference, Mission, OpenLoop, Scenario, Solver
-from .sim import Result, simulate
+import importlib
+
+#: Where each public name lives: imported on first use, so that ``import sailsim`` (and the command line,
+#: which catches a Ctrl-C from its first line on) loads NumPy and SciPy only when they are needed.
+_HOMES = {
+    "point_of_sail": "builders",
+    **dict.fromkeys(["InputError", "load_boat", "load_scenario", "scenario_from_dict", "scenario_to_toml"],
+                    "io"),
+    **dict.fromkeys(["Boat", "Current", "Environment", "GustyWind", "Hull", "Keel", "Limits", "Rudder",
+                     "Sail", "ScheduledWind", "SixDof", "TidalCurrent", "Wind"], "params"),
+    "DEFAULT_BOAT": "presets",
+    **dict.fromkeys(["Actuators", "HeadingControl", "HeadingReference", "Mission", "OpenLoop", "Scenario",
+                     "Solver"], "scenario"),
+    **dict.fromkeys(["Result", "simulate"], "sim"),
+}
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+    raise AttributeError(f"module 'sailsim' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOMES])
+
 
 __all__ = [
     # files and validation

@@ -88,7 +88,8 @@ def animate(result, path, fps: float = 10.0, max_frames: int = 200, scale: float
     mission = getattr(result.scenario, "mission", None)
     east, north, t = -result["y"], result["x"], result.t
     marks = np.array(mission.waypoints, dtype=float) if mission is not None else np.zeros((0, 2))
-    span = np.ptp(np.concatenate([east, -marks[:, 1]])), np.ptp(np.concatenate([north, marks[:, 0]]))
+    all_east, all_north = np.concatenate([east, -marks[:, 1]]), np.concatenate([north, marks[:, 0]])
+    span = np.ptp(all_east), np.ptp(all_north)  # of the track and the marks (m)
     stern, bow = -boat.rudder.r, 1.3 * boat.rudder.r  # hull glyph: transom at the rudder stock (m)
     length = bow - stern
     scale = scale or max(1.0, 0.1 * max(*span, 10.0) / length)
@@ -108,8 +109,8 @@ def animate(result, path, fps: float = 10.0, max_frames: int = 200, scale: float
             str(k), (-mark_west, mark_north), xytext=(7, 7), textcoords="offset points", color="tab:red"
         )
     margin = 0.08 * max(*span, 10.0) + 2 * length * scale
-    ax.set_xlim(min(east.min(), *(-marks[:, 1])) - margin, max(east.max(), *(-marks[:, 1])) + margin)
-    ax.set_ylim(min(north.min(), *marks[:, 0]) - margin, max(north.max(), *marks[:, 0]) + margin)
+    ax.set_xlim(all_east.min() - margin, all_east.max() + margin)
+    ax.set_ylim(all_north.min() - margin, all_north.max() + margin)
     ax.set_aspect("equal")
     ax.set_xlabel("East (m)")
     ax.set_ylabel("North (m)")

@@ -12,6 +12,7 @@ All values are SI units and radians, as everywhere in sailsim.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import functools
@@ -22,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from .io_foils import check_foils, replaced_models, resolve_tables
+from .memory import shortfall
 from .params import CHECKS, Boat, Environment
 from .presets import PRESETS, complete_six_dof
 from .scenario import (
@@ -56,6 +58,8 @@ __all__ = [
     "scenario_to_toml",
     "boat_to_toml",
     "read_toml",
+    "write_text",
+    "writing",
     "preset_table",
     "write_columns",
     "field_unit",
@@ -508,6 +512,9 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
         raise InputError(
             file, "output_dt", scenario.output_dt, f"a number <= t_final = {scenario.t_final!r} (s)"
         )
+    if words := shortfall(scenario.t_final / scenario.output_dt + 1):
+        raise InputError(file, "output_dt", scenario.output_dt,
+                         f"a larger value (s) for t_final = {scenario.t_final!r} s: {words}")
     origin = scenario.origin
     if origin is not None and not (-90 < origin[0] < 90 and -180 <= origin[1] <= 180):
         raise InputError(file, "origin", list(origin),
@@ -627,10 +634,27 @@ def field_unit(scenario: Scenario, field: str) -> str:
     return unit
 
 
+@contextlib.contextmanager
+def writing(path: str | Path):
+    """Around a write of ``path``: an ``OSError`` raised without a file name (a full disk, say) gets it."""
+    try:
+        yield Path(path)
+    except OSError as error:
+        if error.filename is None:
+            error.filename = str(path)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` (an error names the file)."""
+    with writing(path) as path:
+        path.write_text(text)
+    return path
+
+
 def write_columns(path: str | Path, columns: dict) -> Path:
     """A CSV of named columns (a header row, then one row per index), floats by ``repr`` (exact)."""
-    path = Path(path)
-    with path.open("w", newline="") as handle:
+    with writing(path) as path, path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(list(columns))
         for row in zip(*columns.values()):

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .io import writing
+
 __all__ = ["plot_track", "plot_step_response", "plot_polar"]
 
 
@@ -28,8 +30,8 @@ def _figure(**kwargs):
 
 
 def _save(fig, path, **options) -> Path:
-    path = Path(path)
-    fig.savefig(path, dpi=100, **options)
+    with writing(path) as path:
+        fig.savefig(path, dpi=100, **options)
     return path
 
 

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..builders import point_of_sail
-from ..io import write_columns
+from ..io import write_columns, write_text
 from ..params import Boat, Environment
 from ..physics.frames import wrap_angle
 from ..presets import complete_six_dof
@@ -295,9 +295,7 @@ def write_table(path, polar: Polar) -> Path:
     lines = ["\t".join(["TWA\\TWS", *(f"{s / KNOT:.2f}" for s in tws)])]
     for angle, row in zip(twa, speed):
         lines.append("\t".join([f"{math.degrees(angle):.1f}", *(f"{v / KNOT:.2f}" for v in row)]))
-    path = Path(path)
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_text(path, "\n".join(lines) + "\n")
 
 
 def read_table(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,14 +11,18 @@ import numpy as np
 from ..analysis.equilibrium import equilibrium_polar
 from ..analysis.polar import ENGINES, PolarOptions, key_figures, speed_polar, write_table
 from ..io import InputError, write_columns
+from ..memory import shortfall
 from ..plot import plot_polar
 from .arguments import add_boat_and_model, boat_of, float_list, positive
+from .output import prepare, record
 from .progress import ProgressBar
 
 #: Defaults of the command line (and of ``sailsim reproduce``): wind speeds (m/s), grid steps (deg).
 TWS = (5.0,)
 TWA_STEP_DEG = 5.0
 SAIL_STEP_DEG = 15.0
+#: The files ``polar`` may write into its ``--out`` directory.
+OUTPUTS = ["polar.csv", "polar_optimal.csv", "polar_cases.csv", "polar.pol", "polar.png"]
 
 
 def add_parser(subparsers) -> None:
@@ -87,12 +91,18 @@ def run(args) -> int:
                          f"at least {4 * PolarOptions.output_dt:g} s (judged on two quarters, rows every "
                          f"{PolarOptions.output_dt:g} s)")
     boat = boat_of(args)
+    n_twa = math.floor(180.0 / args.twa_step_deg + 1e-9) + 1
+    n_sails = math.floor(math.degrees(boat.limits.delta_s_max) / args.sail_step_deg + 1e-9) + 1
+    rows = len(args.tws) * n_twa * (n_sails + 1) * (args.t_final / PolarOptions.output_dt + 1)
+    if words := shortfall(rows):  # every run's rows (the sail grid's and the optimal sail's) at once
+        step = "--twa-step-deg" if n_twa >= n_sails else "--sail-step-deg"
+        raise InputError("command line", step, getattr(args, step[2:].replace("-", "_")),
+                         f"a larger step (deg): {words}")
     twa = grid_deg(args.twa_step_deg, 180.0)
     sails = grid_deg(args.sail_step_deg, math.degrees(boat.limits.delta_s_max))
     options = dataclasses.replace(PolarOptions(), t_final=args.t_final, window=args.t_final / 4,
                                   workers=args.workers, engine=args.engine)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare(args.out, OUTPUTS, [args.boat] if args.boat else [])
     if args.method == "equilibrium":
         if args.model != "3dof":
             raise InputError("command line", "--model", args.model, "'3dof' with --method equilibrium")
@@ -104,6 +114,7 @@ def run(args) -> int:
     else:
         polar, optimal, paths = write_polars(out, boat, args.tws, twa, sails, args.model, options)
         polars = (("sail grid", polar), ("optimal sail", optimal))
+    record(out, paths)
     for name, p in polars:
         for f in key_figures(p):
             print(f"{name}, tws {f['tws']:g} m/s: best speed {f['best_speed']:.3f} m/s at twa "

@@ -13,9 +13,12 @@ import numpy as np
 from .. import __version__
 from ..analysis.polar import KNOT, PolarOptions, key_figures
 from ..analysis.step_response import step_scenario
-from ..io import InputError
+from ..io import InputError, write_text
 from ..presets import DEFAULT_BOAT
+from .output import prepare, record
+from .polar import OUTPUTS as POLAR_OUTPUTS
 from .polar import SAIL_STEP_DEG, TWA_STEP_DEG, TWS, grid_deg, write_polars
+from .step_response import OUTPUTS as STEP_OUTPUTS
 from .step_response import describe, write_step_response
 
 
@@ -116,8 +119,7 @@ def run(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError("command line", "--workers", args.workers, "an integer >= 1")
     start = time.monotonic()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare(args.out, [*STEP_OUTPUTS, *POLAR_OUTPUTS, "summary.md"])
     result, metrics, step_files = write_step_response(out, step_scenario())
     boat = DEFAULT_BOAT
     options = dataclasses.replace(PolarOptions(), workers=args.workers)
@@ -125,8 +127,9 @@ def run(args) -> int:
     sails = grid_deg(SAIL_STEP_DEG, math.degrees(boat.limits.delta_s_max))
     polar, optimal, polar_files = write_polars(out, boat, list(TWS), twa, sails, "3dof", options)
     path = out / "summary.md"
-    path.write_text(summary(time.monotonic() - start, options, polar, optimal, result.scenario, metrics,
+    write_text(path, summary(time.monotonic() - start, options, polar, optimal, result.scenario, metrics,
                                step_files + polar_files))
+    record(out, [*step_files, *polar_files, path])
     print(path.read_text())
     print(f"wrote {path} and {len(step_files + polar_files)} files in {out}")
     return 0 if result.success else 1

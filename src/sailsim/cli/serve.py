@@ -8,6 +8,10 @@ import signal
 
 from ..io import load_scenario
 from .arguments import float_list
+from .output import prepare, record
+
+#: The files ``serve --out`` writes.
+OUTPUTS = ["trajectory.csv", "scenario.toml", "commands.csv"]
 
 
 def add_parser(subparsers) -> None:
@@ -87,6 +91,8 @@ def run(args) -> int:
 
         raise InputError("command line", "--origin", args.origin, "LAT,LON (two numbers, degrees)")
     scenario = load_scenario(args.scenario)
+    if args.out:
+        prepare(args.out, OUTPUTS, [args.scenario])
     nmea = args.nmea or ([] if args.signalk else ["udp://127.0.0.1:10110"])
     server = Server(
         scenario,
@@ -122,5 +128,6 @@ async def _serve(server, args) -> int:
     server.report(f"commands: {server.intake.summary()}")
     if args.out:
         paths = server.write(args.out)
+        record(args.out, paths)
         print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0 if success else 1

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import shutil
 import sys
-from pathlib import Path
 
 from ..animate import animate
-from ..io import load_scenario, scenario_to_toml
+from ..io import load_scenario, scenario_to_toml, write_text
 from ..plot import plot_track
-from ..sim import simulate
+from ..sim import Run
+from .output import prepare, record
 from .progress import ProgressBar
+
+#: The files ``simulate`` may write into its ``--out`` directory.
+OUTPUTS = ["scenario.toml", "trajectory.csv", "track.png", "animation.gif", "animation.mp4"]
 
 
 def add_parser(subparsers) -> None:
@@ -44,17 +47,29 @@ def run(args) -> int:
             )
             return 2
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    result = simulate(scenario)
-    (out / "scenario.toml").write_text(scenario_to_toml(result.scenario))  # resolved: the engine that ran
-    result.to_csv(out / "trajectory.csv")
+    out = prepare(args.out, OUTPUTS, [args.scenario])
+    run = Run(scenario)
+    try:
+        run.advance(scenario.t_final)
+        interrupted = False
+    except KeyboardInterrupt:  # keep what was computed: the rows so far are whole
+        interrupted = True
+    result = run.result()
+    written = [write_text(out / "scenario.toml", scenario_to_toml(result.scenario)),  # the engine that ran
+               result.to_csv(out / "trajectory.csv")]
+    record(out, written)
+    if interrupted:
+        print(f"sailsim: {args.scenario}: interrupted at t = {run.t:.6g} s; wrote the {len(result)} rows "
+              f"computed before to {out / 'trajectory.csv'}", file=sys.stderr)
+        return 130
     if args.plot and len(result):
-        print(f"wrote {plot_track(result, out / 'track.png')}")
+        written.append(plot_track(result, out / "track.png"))
+        print(f"wrote {written[-1]}")
     if animation and len(result):
         with ProgressBar(f"animation.{animation}") as bar:
-            path = animate(result, out / f"animation.{animation}", progress=bar)
-        print(f"wrote {path}")
+            written.append(animate(result, out / f"animation.{animation}", progress=bar))
+        print(f"wrote {written[-1]}")
+    record(out, written)
     if not result.success:
         print(f"sailsim: {args.scenario}: run failed: {result.message}; "
               f"wrote the {len(result)} rows computed before it to {out / 'trajectory.csv'}", file=sys.stderr)

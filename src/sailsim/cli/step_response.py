@@ -7,10 +7,14 @@ import sys
 from pathlib import Path
 
 from ..analysis.step_response import step_metrics, step_scenario
-from ..io import InputError, scenario_to_toml
+from ..io import InputError, scenario_to_toml, write_text
 from ..plot import plot_step_response
 from ..sim import simulate
 from .arguments import add_boat_and_model, boat_of, float_list, positive
+from .output import prepare, record
+
+#: The files ``step-response`` may write into its ``--out`` directory.
+OUTPUTS = ["step_response.csv", "step_response.toml", "step_response.png"]
 
 
 def add_parser(subparsers) -> None:
@@ -48,7 +52,7 @@ def write_step_response(out: Path, scenario):
     result = simulate(scenario)
     metrics = step_metrics(result)
     toml = out / "step_response.toml"
-    toml.write_text(scenario_to_toml(scenario))
+    write_text(toml, scenario_to_toml(scenario))
     paths = [result.to_csv(out / "step_response.csv"), toml,
              plot_step_response(result, out / "step_response.png", metrics)]
     return result, metrics, paths
@@ -85,9 +89,9 @@ def run(args) -> int:
         headings=[math.radians(h) for h in headings], gains=args.gains,
         sail="optimal" if args.sail_deg is None else math.radians(args.sail_deg), t_final=args.t_final,
         initial_speed=args.initial_speed)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare(args.out, OUTPUTS, [args.boat] if args.boat else [])
     result, metrics, paths = write_step_response(out, scenario)
+    record(out, paths)
     print("\n".join(describe(metrics)))
     print("wrote " + ", ".join(str(p) for p in paths))
     if not result.success:

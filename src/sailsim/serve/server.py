@@ -32,7 +32,7 @@ from typing import NamedTuple
 from urllib.parse import urlsplit
 
 from ..control.remote import FALLBACK, HEADING, message
-from ..io import InputError, as_scenario, scenario_to_toml
+from ..io import InputError, as_scenario, scenario_to_toml, write_text, writing
 from ..scenario import Replay
 from ..sim import Run
 from ..sim.result import Result
@@ -511,8 +511,8 @@ class Server:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         paths = [self.result().to_csv(out / "trajectory.csv"), out / "scenario.toml", out / "commands.csv"]
-        paths[1].write_text(scenario_to_toml(self.replay_scenario()))
-        with paths[2].open("w", newline="") as handle:
+        write_text(paths[1], scenario_to_toml(self.replay_scenario()))
+        with writing(paths[2]), paths[2].open("w", newline="") as handle:
             writer = csv.writer(handle)
             writer.writerow(["applied", "arrival", "wall", "kind", "value_1", "value_2", "source", "text"])
             for r in self.received:
