@@ -1,0 +1,166 @@
+"""Nothing computed is lost, no output is mixed (issue 16, class 5): rows kept on Ctrl-C, runs too large
+for memory refused up front, one run's files per output directory, inputs never overwritten, a full disk
+named, a Ctrl-C at any moment one line, no NumPy warning before the error line."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sailsim.cli import main
+from sailsim.cli.output import MANIFEST
+from sailsim.io import InputError, scenario_from_dict
+from sailsim.sim.core import Loop
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+BEAM_REACH = (EXAMPLES / "beam_reach.toml").read_text()
+
+
+def short_reach(folder: Path, t_final: float = 10.0, name: str = "reach.toml", engine: str = "auto",
+                surge: str = "1.0") -> Path:
+    """The example beam reach (rows every 0.5 s) run for ``t_final`` (s) on ``engine`` from a surge of
+    ``surge`` (m/s, as written in the file)."""
+    path = folder / name
+    text = BEAM_REACH.replace("t_final = 100.0", f"t_final = {t_final}").replace("\nu = 1.0 ", f"\nu = {surge} ")
+    path.write_text(text + f'\n[solver]\nengine = "{engine}"\n')
+    return path
+
+
+def rows_of(path: Path) -> list[list[str]]:
+    with path.open() as handle:
+        return list(csv.reader(handle))[1:]
+
+
+def test_an_interrupted_run_writes_the_rows_computed_before(tmp_path, monkeypatch, capsys):
+    """A Ctrl-C in the middle of the integration (raised here from the right-hand side at t = 12 s): exit
+    130, one line, and the trajectory up to there on disk with the resolved scenario."""
+    derivative = Loop.derivative
+
+    def interrupted(self, t, y, hold):
+        if t > 12.0:
+            raise KeyboardInterrupt
+        return derivative(self, t, y, hold)
+
+    monkeypatch.setattr(Loop, "derivative", interrupted)
+    scenario = short_reach(tmp_path, t_final=60.0)
+    assert main(["simulate", str(scenario), "--out", str(tmp_path / "out")]) == 130
+    err = capsys.readouterr().err.strip()
+    rows = rows_of(tmp_path / "out" / "trajectory.csv")
+    assert "\n" not in err and "interrupted at t = " in err and f"the {len(rows)} rows" in err
+    times = [float(row[0]) for row in rows]
+    assert times == [0.5 * k for k in range(len(times))] and 10.0 <= times[-1] <= 12.0
+    assert (tmp_path / "out" / "scenario.toml").is_file()
+
+
+@pytest.mark.parametrize("delay", [0.3, 1.0, 2.5])
+def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
+    """SIGINT while sailsim imports NumPy and SciPy, reads its file, runs: one line and exit 130, never a
+    traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of sailsim runs,
+    Python prints its traceback of the interrupted start-up: that is out of sailsim's reach.)"""
+    scenario = short_reach(tmp_path, t_final=200.0, engine="numpy")
+    process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
+                                str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    time.sleep(delay)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and err.count("\n") == 1 and "interrupted" in err, err
+
+
+def test_a_sigterm_keeps_the_rows_too(tmp_path):
+    scenario = short_reach(tmp_path, t_final=400.0, engine="numpy")
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out", str(out)],
+                               stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    process.terminate()
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and err.count("\n") == 1, err
+    if "interrupted at t = " in err:  # the run had started: its rows are on disk
+        assert len(rows_of(out / "trajectory.csv")) >= 1
+
+
+def test_an_output_too_large_for_memory_is_refused_up_front(tmp_path, capsys):
+    """t_final = 1e9 s with rows every 1e-9 s: the library names the field and the size; the command
+    exits 2 with that line before it creates anything."""
+    with pytest.raises(InputError) as error:
+        scenario_from_dict({"boat": {"preset": "default"}, "t_final": 1e9, "output_dt": 1e-9})
+    assert error.value.field == "output_dt" and error.value.value == 1e-9
+    assert "would need" in str(error.value) and "of memory is available" in str(error.value)
+    path = tmp_path / "huge.toml"
+    path.write_text('t_final = 1e9\noutput_dt = 1e-9\n[boat]\npreset = "default"\n')
+    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"sailsim: error: {path}: field 'output_dt' = 1e-09")
+    assert "PiB" in err and not (tmp_path / "out").exists()
+    assert main(["polar", "--twa-step-deg", "1e-9", "--out", str(tmp_path / "polar")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "'--twa-step-deg' = 1e-09" in err and "would need" in err and not (tmp_path / "polar").exists()
+
+
+def test_an_output_directory_holds_one_runs_files(tmp_path, capsys):
+    """A run with --plot, then one without: the old track.png is gone (it was not of this run), a file the
+    user put there stays, and the manifest lists what the last run wrote."""
+    scenario, out = short_reach(tmp_path), tmp_path / "out"
+    assert main(["simulate", str(scenario), "--out", str(out), "--plot"]) == 0
+    (out / "notes.txt").write_text("mine")
+    assert (out / "track.png").is_file()
+    assert main(["simulate", str(scenario), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted([MANIFEST, "notes.txt", "scenario.toml",
+                                                            "trajectory.csv"])
+    assert (out / MANIFEST).read_text().split() == ["scenario.toml", "trajectory.csv"]
+    # a step response into the same directory: the simulation's files go, the user's stay
+    assert main(["step-response", "--t-final", "5", "--times", "0", "--headings-deg", "10", "--out",
+                 str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted([MANIFEST, "notes.txt", "step_response.csv",
+                                                            "step_response.png", "step_response.toml"])
+
+
+def test_out_dot_never_overwrites_the_input_scenario(tmp_path, monkeypatch, capsys):
+    scenario = short_reach(tmp_path, name="scenario.toml")
+    text = scenario.read_text()
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "scenario.toml", "--out", "."]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "'--out' = '.'" in err and "scenario.toml" in err
+    assert scenario.read_text() == text and not (tmp_path / "trajectory.csv").exists()
+    (tmp_path / "file").write_text("")
+    assert main(["simulate", "scenario.toml", "--out", "file"]) == 2
+    assert "a directory (it is a file)" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
+def test_a_full_disk_names_the_file(tmp_path, capsys):
+    """trajectory.csv on a full device (Linux's /dev/full: every write fails with ENOSPC)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "trajectory.csv").symlink_to("/dev/full")
+    assert main(["simulate", str(short_reach(tmp_path)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"sailsim: error: {out / 'trajectory.csv'}: No space left on device"
+
+
+def test_no_numpy_warning_precedes_the_error_line(tmp_path):
+    """A run whose state overflows (a surge of 1e200 m/s): NumPy's overflow warnings are not printed,
+    the one line is."""
+    scenario = short_reach(tmp_path, engine="numpy", surge="1e200")
+    run = subprocess.run([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
+                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1 and run.stderr.count("\n") == 1, run.stderr
+    assert "run failed" in run.stderr and "Warning" not in run.stderr
+
+
+def test_animate_works_without_a_mission(tmp_path, capsys):
+    """The beam reach has no [mission]: the animation frames the track alone."""
+    out = tmp_path / "out"
+    assert main(["simulate", str(short_reach(tmp_path, t_final=5.0)), "--out", str(out), "--animate",
+                 "gif"]) == 0
+    assert (out / "animation.gif").stat().st_size > 1000
+    assert (out / MANIFEST).read_text().split() == ["scenario.toml", "trajectory.csv", "animation.gif"]
