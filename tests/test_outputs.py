@@ -28,7 +28,8 @@ def short_reach(folder: Path, t_final: float = 10.0, name: str = "reach.toml", e
     """The example beam reach (rows every 0.5 s) run for ``t_final`` (s) on ``engine`` from a surge of
     ``surge`` (m/s, as written in the file)."""
     path = folder / name
-    text = BEAM_REACH.replace("t_final = 100.0", f"t_final = {t_final}").replace("\nu = 1.0 ", f"\nu = {surge} ")
+    text = BEAM_REACH.replace("t_final = 100.0", f"t_final = {t_final}")
+    text = text.replace("\nu = 1.0 ", f"\nu = {surge} ")
     path.write_text(text + f'\n[solver]\nengine = "{engine}"\n')
     return path
 
@@ -64,7 +65,7 @@ def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
     """SIGINT while sailsim imports NumPy and SciPy, reads its file, runs: one line and exit 130, never a
     traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of sailsim runs,
     Python prints its traceback of the interrupted start-up: that is out of sailsim's reach.)"""
-    scenario = short_reach(tmp_path, t_final=200.0, engine="numpy")
+    scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")  # hours
     process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
                                 str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
@@ -75,16 +76,15 @@ def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
 
 
 def test_a_sigterm_keeps_the_rows_too(tmp_path):
-    scenario = short_reach(tmp_path, t_final=400.0, engine="numpy")
+    scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out", str(out)],
-                               stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
+                                str(out)], stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)
     process.terminate()
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130 and err.count("\n") == 1, err
-    if "interrupted at t = " in err:  # the run had started: its rows are on disk
-        assert len(rows_of(out / "trajectory.csv")) >= 1
+    assert "interrupted at t = " in err and len(rows_of(out / "trajectory.csv")) >= 1
 
 
 def test_an_output_too_large_for_memory_is_refused_up_front(tmp_path, capsys):

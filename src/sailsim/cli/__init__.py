@@ -36,37 +36,52 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run ``sailsim`` with ``argv`` (default: ``sys.argv[1:]``) and return the exit status.
 
-    A Ctrl-C (or a SIGTERM, as ``timeout`` sends) at any moment, the imports included, is one line and exit
-    130, after what the run computed is written where the command can; NumPy's warnings about overflow or
-    invalid values are not printed (a run that goes non-finite stops and says so itself)."""
-    on_main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler) if on_main_thread else None
+    A Ctrl-C (or a SIGTERM, as ``timeout`` sends) at any moment is one line and exit 130, after what the
+    run computed is written where the command can.  While NumPy, SciPy and the subcommands are imported,
+    the signal is held until the imports are done (an import interrupted half-way can swallow the
+    interrupt or break a later import).  NumPy's warnings about overflow or invalid values are not printed
+    (a run that goes non-finite stops and says so itself)."""
+    if threading.current_thread() is not threading.main_thread():  # signals are the main thread's
+        return _run(_parser(), argv)
+    held: list[int] = []
+    previous = {signum: signal.signal(signum, lambda signum, frame: held.append(signum))
+                for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return _main(argv)
+        parser = _parser()
     finally:
-        if on_main_thread:
-            signal.signal(signal.SIGTERM, previous)
-
-
-def _main(argv: list[str] | None) -> int:
+        signal.signal(signal.SIGINT, previous[signal.SIGINT])
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            import numpy as np
-
-            from ..io import InputError
-
-            with np.errstate(all="ignore"):
-                args = build_parser().parse_args(argv)
-                try:
-                    return args.run(args)
-                except InputError as error:
-                    print(f"sailsim: error: {error}", file=sys.stderr)
-                    return 2
-                except OSError as error:
-                    where = f"{error.filename}: " if error.filename else ""
-                    print(f"sailsim: error: {where}{error.strerror or error}", file=sys.stderr)
-                    return 2
+        if held:
+            raise KeyboardInterrupt
+        return _run(parser, argv)
     except KeyboardInterrupt:
         print("sailsim: interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous[signal.SIGTERM])
+
+
+def _parser() -> argparse.ArgumentParser:
+    import numpy  # noqa: F401  (the slow imports, here, while a signal is held)
+
+    return build_parser()
+
+
+def _run(parser: argparse.ArgumentParser, argv: list[str] | None) -> int:
+    import numpy as np
+
+    from ..io import InputError
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        args = parser.parse_args(argv)
+        try:
+            return args.run(args)
+        except InputError as error:
+            print(f"sailsim: error: {error}", file=sys.stderr)
+            return 2
+        except OSError as error:
+            where = f"{error.filename}: " if error.filename else ""
+            print(f"sailsim: error: {where}{error.strerror or error}", file=sys.stderr)
+            return 2
