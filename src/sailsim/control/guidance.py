@@ -152,7 +152,8 @@ def guide(mission, state: GuidanceState, o, dt: float) -> GuidanceState:
                                                          xp.where(hold, side, sailing_side)))
     psi_ref = xp.where(ends, beam, xp.where(hold, state.psi_ref, wrap_angle(sailing_ref)))
     return GuidanceState(xp.where(ends, state.index, index), xp.astype(mode, state.mode.dtype), new_side,
-                         xp.where(entering, 0.0, timer), psi_ref, xp.where(ends[..., None], state.origin, origin))
+                         xp.where(entering, 0.0, timer), psi_ref,
+                         xp.where(ends[..., None], state.origin, origin))
 
 
 class Guidance:

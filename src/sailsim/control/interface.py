@@ -137,7 +137,8 @@ def sample_grid(period: float | None, t_final: float):
 
 
 def check_command(command, controller, t) -> None:
-    """An :class:`sailsim.io.InputError` if a controller's command at ``t`` (s) is not finite (NumPy values)."""
+    """An :class:`sailsim.io.InputError` if a controller's command at ``t`` (s) is not finite
+    (NumPy values)."""
     import numpy as np
 
     from ..io import InputError

@@ -65,7 +65,8 @@ def _split(obj, leaves: list):
     if isinstance(obj, (float, np.floating)) or hasattr(obj, "__array_namespace__"):
         leaves.append(obj)  # a number, a NumPy or JAX array
         return None
-    if isinstance(obj, tuple) and obj and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in obj):
+    if isinstance(obj, tuple) and obj and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                              for x in obj):
         leaves.append(np.asarray(obj, dtype=float))
         return None
     if isinstance(obj, tuple):
@@ -92,7 +93,8 @@ def _build(skeleton, leaves):
 
 @functools.lru_cache(maxsize=16)
 def _compiled(static: tuple, skeleton):
-    """The jitted run for an engine's static attributes and data skeleton (cached: equal shapes compile once)."""
+    """The jitted run for an engine's static attributes and data skeleton
+    (cached: equal shapes compile once)."""
     jax = _jax()
     jnp, lax = jax.numpy, jax.lax
 
@@ -116,11 +118,13 @@ def _compiled(static: tuple, skeleton):
             y, failed, t_failed = engine.advance(y, hold, failed, t_failed, t)
             live = k < n_steps
             if every_sensor:
-                hold = lax.cond(live & (k % every_sensor == 0), lambda: engine.measure(t, y, hold, k // every_sensor),
-                                lambda: hold)
+                hold = lax.cond(live & (k % every_sensor == 0),
+                                lambda: engine.measure(t, y, hold, k // every_sensor), lambda: hold)
             if every:
-                y, hold = lax.cond(live & (k % every == 0), lambda: engine.sample(t, y, hold), lambda: (y, hold))
-                bad_time = lax.cond(live & (k % every == 0), lambda: flag(bad_time, t, y, hold), lambda: bad_time)
+                y, hold = lax.cond(live & (k % every == 0), lambda: engine.sample(t, y, hold),
+                                   lambda: (y, hold))
+                bad_time = lax.cond(live & (k % every == 0), lambda: flag(bad_time, t, y, hold),
+                                    lambda: bad_time)
             if n_mean:
                 sums = lax.cond(k > n_steps - n_mean,
                                 lambda: tuple(s + v for s, v in zip(sums, engine.summands(t, y, hold))),
@@ -134,7 +138,8 @@ def _compiled(static: tuple, skeleton):
         y, hold = engine.begin(state0)
         count = engine.count
         carry = (y, hold, jnp.zeros(count, dtype=bool), jnp.full(count, math.nan),
-                 tuple(jnp.zeros(count) for _ in engine.mean_columns), flag(jnp.full((count, 2), math.nan), 0.0, y, hold))
+                 tuple(jnp.zeros(count) for _ in engine.mean_columns),
+                 flag(jnp.full((count, 2), math.nan), 0.0, y, hold))
         first = engine.row(0.0, y, hold)
         n_chunks = n_steps // record_every
         steps = jnp.arange(1, n_steps + 1)

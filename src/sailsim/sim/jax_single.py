@@ -1,6 +1,6 @@
 """One boat compiled with JAX: each segment of :class:`sailsim.sim.single.Run` as one jitted call.
 
-A segment (between two sample instants or breakpoints) is what the scipy path hands to ``scipy.integrate.RK45``:
+A segment (between sample instants or breakpoints) is what the scipy path hands to ``scipy.integrate.RK45``:
 here the same method runs compiled, step for step as scipy takes them, so that the numbers agree with the
 NumPy path to the solver's tolerance (in practice far closer): the Dormand-Prince 5(4) pair
 (Dormand and Prince, "A family of embedded Runge-Kutta formulae", J. Comp. Appl. Math. 6, 1980) with
@@ -37,7 +37,8 @@ _DATA = ("boat", "environment", "wind", "current", "controller", "actuators", "s
 
 
 def _pack(leaves):
-    """The leaves as one float64 vector and the ``(shape, dtype)`` of each, to unpack them in the compiled code."""
+    """The leaves as one float64 vector and the ``(shape, dtype)`` of each, to unpack them in the
+    compiled code."""
     arrays = [np.asarray(leaf) for leaf in leaves]
     layout = tuple((a.shape, a.dtype.str) for a in arrays)
     vector = np.concatenate([a.astype(float).ravel() for a in arrays]) if arrays else np.zeros(0)
@@ -71,7 +72,8 @@ class CompiledSegments:
         leaves: list = []
         skeleton = _split(tuple(getattr(loop, name) for name in _DATA), leaves)
         self.params, layout = _pack(leaves)
-        static = tuple((name, value) for name, value in vars(loop).items() if name not in _DATA and name != "check")
+        static = tuple((name, value) for name, value in vars(loop).items()
+                       if name not in _DATA and name != "check")
         self.function = _compiled(static, skeleton, layout)
         self.names = list(loop.outputs(0.0, y, hold))  # the controller's columns, in their order
         self.hold = jax.tree_util.tree_map(jax.numpy.asarray, hold)
@@ -89,11 +91,12 @@ class CompiledSegments:
         out[:len(times)] = times
         rtol, atol, max_step, budget = solver
         result = self.function(self.params, self.hold, np.asarray(y, dtype=float), *columns[:3],
-                               columns[3] > 0, columns[4] > 0, columns[5].astype(np.int64), len(segments), out,
-                               len(times), float(rtol), float(atol), float(max_step), int(budget))
+                               columns[3] > 0, columns[4] > 0, columns[5].astype(np.int64), len(segments),
+                               out, len(times), float(rtol), float(atol), float(max_step), int(budget))
         y, self.hold, t, status, rows, count, bad, steps, code = result
         plant, angles, outputs = rows
-        rows = (np.asarray(plant), np.asarray(angles), {name: np.asarray(outputs[name]) for name in self.names})
+        rows = (np.asarray(plant), np.asarray(angles),
+                {name: np.asarray(outputs[name]) for name in self.names})
         return np.asarray(y), float(t), int(status), rows, int(count), np.asarray(bad), int(steps), int(code)
 
 
@@ -109,8 +112,8 @@ def _compiled(static: tuple, skeleton, layout):
     B, E, P = (jnp.asarray(x) for x in (B, E, P))
     from .core import Loop
 
-    def run(params, hold, y0, starts, ends, horizons, measures, samples, ks, n_seg, out_times, n_out, rtol, atol,
-            max_step, budget):
+    def run(params, hold, y0, starts, ends, horizons, measures, samples, ks, n_seg, out_times, n_out, rtol,
+            atol, max_step, budget):
         loop = object.__new__(Loop)
         loop.__dict__.update(static)
         loop.__dict__.update(zip(_DATA, _build(skeleton, iter(_unpack(jnp, params, layout)))))
@@ -151,7 +154,8 @@ def _compiled(static: tuple, skeleton, layout):
                 error_norm = jnp.sqrt(jnp.mean((h * (E @ K) / scale) ** 2))
                 accepted = error_norm < 1.0
                 factor = SAFETY * error_norm ** _EXPONENT  # Python's min and max, as scipy's (a NaN loses)
-                growth = jnp.where(error_norm == 0.0, MAX_FACTOR, jnp.where(factor < MAX_FACTOR, factor, MAX_FACTOR))
+                growth = jnp.where(error_norm == 0.0, MAX_FACTOR,
+                                   jnp.where(factor < MAX_FACTOR, factor, MAX_FACTOR))
                 grown = h * jnp.where(rejected, jnp.minimum(1.0, growth), growth)
                 shrunk = h * jnp.where(factor > MIN_FACTOR, factor, MIN_FACTOR)
                 Q = K.T @ P  # (m, 4): Shampine's dense output
@@ -159,12 +163,15 @@ def _compiled(static: tuple, skeleton, layout):
                 def dense(t_out):
                     return y + h * (Q @ jnp.cumprod(jnp.full(Q.shape[1], (t_out - t) / h)))
 
-                rows, j = lax.cond(accepted, lambda: record_until(hold, rows, j, jnp.minimum(t_new + 1e-12, horizon),
-                                                                  dense), lambda: (rows, j))
+                rows, j = lax.cond(accepted, lambda: record_until(hold, rows, j,
+                                                                  jnp.minimum(t_new + 1e-12, horizon), dense),
+                                   lambda: (rows, j))
                 finite = jnp.all(jnp.isfinite(y_new))
                 ended = loop.event(y_new[None, :])[0] > 0
-                status = jnp.where(accepted, jnp.where(finite, jnp.where(ended, EVENT, jnp.where(t_new >= t1, DONE,
-                                                                                               RUNNING)), NON_FINITE),
+                status = jnp.where(accepted,
+                                   jnp.where(finite,
+                                             jnp.where(ended, EVENT, jnp.where(t_new >= t1, DONE, RUNNING)),
+                                             NON_FINITE),
                                    jnp.where(shrunk < min_step, TOO_SMALL, RUNNING))
                 status = jnp.where((status == RUNNING) & (steps + 1 >= budget), BUDGET, status)
                 return (jnp.where(accepted, t_new, t), jnp.where(accepted, y_new, y),
@@ -174,11 +181,13 @@ def _compiled(static: tuple, skeleton, layout):
             state = y[0]
             status = jnp.where(bad.any(), BAD_COMMAND, jnp.where(t0 >= t1, DONE, RUNNING))
             carry = (t0, state, fun(t0, state), jnp.minimum(max_step, t1 - t0), False, j, rows, status, steps)
-            t, state, _, _, _, j, rows, status, steps = lax.while_loop(lambda c: c[7] == RUNNING, attempt, carry)
+            t, state, _, _, _, j, rows, status, steps = lax.while_loop(lambda c: c[7] == RUNNING,
+                                                                       attempt, carry)
             return hold, state[None, :], t, status, rows, j, bad, steps
 
         template = loop.row(starts[0], y0, hold)
-        rows = jax.tree_util.tree_map(lambda v: jnp.zeros((out_times.shape[0],) + v.shape[1:], v.dtype), template)
+        rows = jax.tree_util.tree_map(lambda v: jnp.zeros((out_times.shape[0],) + v.shape[1:], v.dtype),
+                                      template)
 
         def next_segment(c):
             i, hold, y, t, status, rows, j, bad, steps = c

@@ -50,7 +50,8 @@ def unbatchable(scenario, dt: float) -> str | None:
     """Why the batched engine with step ``dt`` (s) cannot run ``scenario``, or None when it can."""
     if not _multiple(scenario.t_final, dt):
         return f"t_final = {scenario.t_final!r} s is not a multiple of dt = {dt!r} s"
-    period = scenario_controller(scenario.control, scenario.mission, scenario.boat, scenario.environment).period
+    period = scenario_controller(scenario.control, scenario.mission, scenario.boat,
+                                 scenario.environment).period
     if period is not None and not _multiple(period, dt):
         return f"the controller's period {period:.6g} s is not a multiple of dt = {dt!r} s"
     if scenario.sensors is not None and not _multiple(1.0 / scenario.sensors.rate, dt):
@@ -112,14 +113,16 @@ def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", m
     scenario is checked as a file is (:func:`sailsim.io.as_scenario`) unless ``check`` is False (scenarios
     that the loader made).
     """
-    scenarios = [as_scenario(s, f"scenario {i}") for i, s in enumerate(scenarios)] if check else list(scenarios)
+    scenarios = ([as_scenario(s, f"scenario {i}") for i, s in enumerate(scenarios)] if check
+                 else list(scenarios))
     first = scenarios[0]
     for scenario in scenarios:
         reason = unbatchable(scenario, dt)
         if reason:
             raise ValueError(f"the batched engine cannot run a scenario with {reason}")
         if batch_key(scenario) != batch_key(first):
-            raise ValueError(f"scenarios of different batch keys {batch_key(first)} and {batch_key(scenario)}")
+            raise ValueError(f"scenarios of different batch keys {batch_key(first)} and "
+                             f"{batch_key(scenario)}")
     if backend not in BACKENDS:
         raise ValueError(f"backend {backend!r}: expected one of {', '.join(BACKENDS)}")
     model = get_model(first.model)

@@ -61,7 +61,8 @@ class Run:
         self.model = get_model(scenario.model)
         environment = scenario.environment
         boat = complete_six_dof(scenario.boat, environment)
-        self.wind, self.current = wind_series(scenario.wind, scenario.t_final), current_model(scenario.current)
+        self.wind, self.current = (wind_series(scenario.wind, scenario.t_final),
+                                   current_model(scenario.current))
         if controller is None:
             controller = scenario_controller(scenario.control, scenario.mission, boat, environment)
         self.loop = loop = Loop(self.model, boat, environment, self.wind, self.current, controller,
@@ -86,7 +87,8 @@ class Run:
         self.requested_engine = scenario.solver.engine
         self.compiled = self._compile(scenario.solver.engine)
         engine = "numpy" if self.compiled is None else "jax"  # the resolved scenario says which engine ran
-        self.scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine=engine))
+        self.scenario = dataclasses.replace(scenario,
+                                            solver=dataclasses.replace(scenario.solver, engine=engine))
 
     def _compile(self, engine: str):
         """The compiled segments for ``engine`` ("jax", or "auto" where JAX is installed, the method RK45 and
@@ -144,7 +146,8 @@ class Run:
             if self.requested_engine == "jax" or not _is_tracing_error(error):
                 raise
             self.compiled = None
-            self.scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="numpy"))
+            self.scenario = dataclasses.replace(scenario,
+                                                solver=dataclasses.replace(scenario.solver, engine="numpy"))
             return
         self.hold = self.compiled.hold
         if count:
@@ -155,13 +158,14 @@ class Run:
         if status == jax_single.BAD_COMMAND:
             check_command(Command(*(math.nan if b else 0.0 for b in bad)), self.loop.controller, t)
         if status == jax_single.TOO_SMALL:
-            self.success, self.message = False, (f"solver failed at t = {t:.6g} s: Required step size is less "
-                                                 "than spacing between numbers.")
+            self.success, self.message = False, (f"solver failed at t = {t:.6g} s: Required step size is "
+                                                 "less than spacing between numbers.")
         elif status == jax_single.NON_FINITE:
             self.success, self.message = False, f"the state became non-finite at t = {t:.6g} s"
         elif status == jax_single.EVENT:
             self.steps += steps
-            self.success, self.event, self.message = False, EVENTS[code], event_message(code, t, y[0], self.loop)
+            self.success, self.event, self.message = (False, EVENTS[code],
+                                                      event_message(code, t, y[0], self.loop))
         elif status == jax_single.BUDGET:
             self.steps = scenario.solver.max_steps
             self._check(t, y[0])  # says which budget
@@ -220,12 +224,14 @@ class Run:
                 step_message = solver.step()
                 self.steps += 1
                 if solver.status == "failed":
-                    self.success, self.message = False, f"solver failed at t = {solver.t:.6g} s: {step_message}"
+                    self.success, self.message = False, (f"solver failed at t = {solver.t:.6g} s: "
+                                                         f"{step_message}")
                     break
                 if not np.all(np.isfinite(solver.y)):
                     self.success, self.message = False, f"the state became non-finite at t = {solver.t:.6g} s"
                     break
-                if self.next_out < len(self.times) and self.times[self.next_out] <= min(solver.t + 1e-12, horizon):
+                if self.next_out < len(self.times) and \
+                        self.times[self.next_out] <= min(solver.t + 1e-12, horizon):
                     dense = solver.dense_output()
                     while self.next_out < len(self.times) and \
                             self.times[self.next_out] <= min(solver.t + 1e-12, horizon):
@@ -238,27 +244,30 @@ class Run:
         return self.success
 
     def _check(self, t: float, state) -> bool:
-        """After a step to ``t`` (s) reaching ``state`` ``(m,)``: False (the run ends, saying why) at a physical
-        event or once a budget is spent."""
+        """After a step to ``t`` (s) reaching ``state`` ``(m,)``: False (the run ends, saying why) at a
+        physical event or once a budget is spent."""
         solver = self.scenario.solver
         code = int(self.loop.event(np.asarray(state)[None, :])[0])
         if code:
-            self.success, self.event, self.message = False, EVENTS[code], event_message(code, t, state, self.loop)
+            self.success, self.event, self.message = (False, EVENTS[code],
+                                                      event_message(code, t, state, self.loop))
             return False
         wall = time.monotonic() - self.started
         if self.steps < solver.max_steps and wall <= solver.max_wall_time:
             return True
-        spent = (f"the step budget [solver] max_steps = {solver.max_steps} is spent" if self.steps >= solver.max_steps
+        spent = (f"the step budget [solver] max_steps = {solver.max_steps} is spent"
+                 if self.steps >= solver.max_steps
                  else f"the wall-clock budget [solver] max_wall_time = {solver.max_wall_time:g} s is spent")
         self.success, self.event = False, "budget"
-        self.message = (f"stopped at t = {t:.6g} s after {self.steps} steps: {spent}; the problem may be stiff (try "
-                        f'[solver] method = "LSODA" or "BDF") or the steps too small (max_step = {solver.max_step:g} s)')
+        self.message = (f"stopped at t = {t:.6g} s after {self.steps} steps: {spent}; the problem may be "
+                        f'stiff (try [solver] method = "LSODA" or "BDF") or the steps too small '
+                        f"(max_step = {solver.max_step:g} s)")
         return False
 
     def result(self) -> Result:
         """The rows recorded so far as a :class:`Result`."""
-        return _result(self.scenario, self.model, self.rows, self.wind, self.current, self.success, self.message,
-                       self.event)
+        return _result(self.scenario, self.model, self.rows, self.wind, self.current, self.success,
+                       self.message, self.event)
 
 
 def simulate(scenario, controller=None) -> Result:
@@ -283,7 +292,8 @@ def _result(scenario, model, rows, wind, current, success, message, event="") ->
     states = np.concatenate([block[1] for block in rows]) if rows else np.zeros((0, n))
     angles = np.concatenate([block[2] for block in rows]) if rows else np.zeros((0, 2))
     names = list(rows[0][3]) if rows else []
-    outputs = {name: np.concatenate([np.asarray(block[3][name], dtype=float) for block in rows]) for name in names}
+    outputs = {name: np.concatenate([np.asarray(block[3][name], dtype=float) for block in rows])
+               for name in names}
     columns = trajectory_columns(model, t, states, angles, outputs, wind(t), current(t))
     return Result(columns=columns, success=success, message=message, scenario=scenario, event=event)
 
