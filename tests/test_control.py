@@ -95,9 +95,7 @@ def test_allocation_inverts_the_rudder_torque_of_13():
     delta_r, saturated = rudder_allocation(u, speed, boat, RHO_WATER)
     assert not saturated.any()
     v = np.stack([speed, 0 * speed, 0 * speed], axis=-1)
-    torque = rudder_load(boat.rudder, RHO_WATER, v, 0 * v, np.zeros(3), delta_r, 0.0, exact=False).torque[
-        :, 2
-    ]
+    torque = rudder_load(boat.rudder, RHO_WATER, v, 0 * v, np.zeros(3), delta_r, 0.0, exact=False).torque.z
     assert np.allclose(torque, boat.hull.J33 * u, rtol=1e-12, atol=1e-12)
     # u > 0 asks to turn counter-clockwise (to port): trailing edge to port, delta_r < 0
     assert delta_r[0] < 0 < delta_r[1]
@@ -125,7 +123,7 @@ def test_allocation_saturates_and_stays_finite_at_zero_speed():
 def longitudinal_force(v_as, delta_s, exact):
     sail = DEFAULT_BOAT.sail
     normal = np.stack([-np.sin(delta_s), np.cos(delta_s), 0 * delta_s], axis=-1)
-    return foil_force(0.5 * RHO_AIR * sail.area, sail.c0, sail.c1, v_as, normal, exact)[..., 0]
+    return foil_force(0.5 * RHO_AIR * sail.area, sail.c0, sail.c1, v_as, normal, exact).x
 
 
 def test_sail_rule_beats_every_angle_of_a_fine_grid(rng):

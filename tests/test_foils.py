@@ -179,8 +179,8 @@ def test_the_force_of_any_model_with_the_coefficients_of_11_is_the_closed_form(r
 def test_force_is_drag_along_and_lift_across_the_flow(foil, rng):
     va = rng.normal(size=(1000, 3))
     va[:, 2] *= 0.2
-    chord, normal = foil_axes(rng.uniform(-math.pi, math.pi, 1000))
-    force = model_force(0.5, foil, va, chord, normal)
+    chord, normal = (axis.array() for axis in foil_axes(rng.uniform(-math.pi, math.pi, 1000)))
+    force = model_force(0.5, foil, va, chord, normal).array()
     drag, lift = coefficients(full_angle_of_attack(va, chord, normal), foil)
     speed = np.linalg.norm(va, axis=-1)
     along = np.sum(force * va, axis=-1) / speed
@@ -194,7 +194,7 @@ def test_force_is_drag_along_and_lift_across_the_flow(foil, rng):
     assert np.all(np.sign(np.sum(across * normal, axis=-1)) * np.sign(lift) * leading >= 0)
     # mirrored flow (v . j reversed) gives the mirrored force: C_L odd, C_D even
     mirror = va - 2 * np.sum(va * normal, axis=-1)[:, None] * normal
-    mirrored = model_force(0.5, foil, mirror, chord, normal)
+    mirrored = model_force(0.5, foil, mirror, chord, normal).array()
     np.testing.assert_allclose(
         mirrored, force - 2 * np.sum(force * normal, axis=-1)[:, None] * normal, atol=1e-12
     )

@@ -13,7 +13,7 @@ from conftest import with_hull
 from sailsim.models import MODELS, Inputs
 from sailsim.params import Current, Wind
 from sailsim.physics import component_loads
-from sailsim.physics.frames import to_body
+from sailsim.physics.frames import dot, to_body
 from sailsim.physics.hull import restoring
 from sailsim.presets import DEFAULT_BOAT, complete_six_dof
 from sailsim.scenario import OpenLoop, Scenario, Solver
@@ -74,16 +74,16 @@ def _kinetic_power(model, boat, state, state_dot):
         u, v, r = state[:, 3], state[:, 4], state[:, 5]
         return h.m11 * u * state_dot[:, 3] + h.m22 * v * state_dot[:, 4] + h.J33 * r * state_dot[:, 5], kin
     v_dot, omega_dot = state_dot[:, [3, 4, 9]], state_dot[:, [10, 11, 5]]
-    return (np.sum(kin.v * np.array([h.m11, h.m22, s.m33]) * v_dot, axis=-1)
-            + np.sum(kin.omega * np.array([h.J11, s.J22, h.J33]) * omega_dot, axis=-1)), kin
+    return (np.sum(kin.v.array() * np.array([h.m11, h.m22, s.m33]) * v_dot, axis=-1)
+            + np.sum(kin.omega.array() * np.array([h.J11, s.J22, h.J33]) * omega_dot, axis=-1)), kin
 
 
 def _power_at_random_states(model, boat, env, rng):
     """300 random states in a wind, held angles: the states, dT/dt by the model, kinematics and loads."""
     states = _random_states(model, rng, 300)
     wind = np.asarray([3.0, -1.0, 0.0])
-    dot = MODELS[model].rhs(states, Inputs(0.4, -0.2), boat, env, wind, STILL)
-    power, kin = _kinetic_power(model, boat, states, dot)
+    state_dot = MODELS[model].rhs(states, Inputs(0.4, -0.2), boat, env, wind, STILL)
+    power, kin = _kinetic_power(model, boat, states, state_dot)
     loads = component_loads(boat, env, kin.v, kin.omega, to_body(kin.R, wind), 0 * kin.v, 0.4, -0.2)
     return states, power, kin, loads
 
@@ -92,7 +92,7 @@ def test_3dof_kinetic_energy_balance_has_the_papers_extra_term(rng, env):
     """(17)-(18): dT/dt = work of the loads + (m22 - m11) r u v, the Munk moment's work that (14) omits."""
     boat = DEFAULT_BOAT
     states, power, kin, loads = _power_at_random_states("3dof", boat, env, rng)
-    work = np.sum(loads.force * kin.v, axis=-1) + np.sum(loads.torque * kin.omega, axis=-1)
+    work = dot(loads.force, kin.v) + dot(loads.torque, kin.omega)
     u, v, r = states[:, 3], states[:, 4], states[:, 5]
     assert np.allclose(power, work + (boat.hull.m22 - boat.hull.m11) * r * u * v, rtol=1e-10, atol=1e-10)
 
@@ -107,10 +107,10 @@ def test_6dof_inertial_terms_do_no_work(rng, env):
         kin.R, boat.hull.m * env.g, buoyancy, boat.hull.l_phi, s.gm_longitudinal, phi, theta
     )
     work = (
-        np.sum((loads.force + f_res) * kin.v, axis=-1)
-        + np.sum((loads.torque + t_res) * kin.omega, axis=-1)
-        - s.heave_damping * kin.v[:, 2] ** 2
-        - s.pitch_damping * kin.omega[:, 1] ** 2
+        dot(loads.force + f_res, kin.v)
+        + dot(loads.torque + t_res, kin.omega)
+        - s.heave_damping * kin.v.z ** 2
+        - s.pitch_damping * kin.omega.y ** 2
     )
     assert np.allclose(power, work, rtol=1e-10, atol=1e-10)
 

@@ -18,14 +18,18 @@ from sailsim.physics.foils import (
 )
 from sailsim.physics.frames import (
     cross,
+    dot,
     euler_zyx,
     foil_axes,
+    matmul,
+    matrix,
     rot_x,
     rot_y,
     rot_z,
     skew,
     to_body,
     to_inertial,
+    vector,
     wind_velocity,
     wrap_angle,
 )
@@ -45,7 +49,7 @@ def test_exact_force_splits_into_drag_along_and_lift_across_the_flow(rng):
     delta = rng.uniform(-math.pi, math.pi, 200)
     _, normal = foil_axes(delta)
     lam, c0, c1 = 0.36, 0.05, 1.1
-    force = foil_force(lam, c0, c1, va, normal, exact=True)
+    force = foil_force(lam, c0, c1, va, normal, exact=True).array()
     speed = np.linalg.norm(va, axis=-1)
     alpha = angle_of_attack(va, normal)
     drag_coef, lift_coef = lift_drag_coefficients(alpha, c0, c1)
@@ -59,20 +63,20 @@ def test_simplified_force_is_normal_to_the_foil(rng):
     va = rng.normal(size=(100, 3))
     i_f, j_f = foil_axes(rng.uniform(-3, 3, 100))
     force = foil_force(0.5, 0.05, 1.0, va, j_f, exact=False)
-    assert np.allclose(np.sum(force * i_f, axis=-1), 0.0, atol=1e-12)
-    assert np.allclose(force[:, 2], 0.0, atol=1e-12)
+    assert np.allclose(dot(force, i_f), 0.0, atol=1e-12)
+    assert np.allclose(force.z, 0.0, atol=1e-12)
 
 
 def test_exact_force_is_normal_when_c0_is_zero(rng):
     va = rng.normal(size=(100, 3))
     i_f, j_f = foil_axes(rng.uniform(-3, 3, 100))
-    assert np.allclose(np.sum(foil_force(0.5, 0.0, 1.0, va, j_f) * i_f, axis=-1), 0.0, atol=1e-12)
+    assert np.allclose(dot(foil_force(0.5, 0.0, 1.0, va, j_f), i_f), 0.0, atol=1e-12)
 
 
 def test_foil_force_never_does_positive_work_on_the_flow(rng):
     va = rng.normal(size=(500, 3))
     _, j_f = foil_axes(rng.uniform(-3, 3, 500))
-    assert np.all(np.sum(foil_force(0.5, 0.02, 1.0, va, j_f) * va, axis=-1) <= 1e-15)
+    assert np.all(dot(foil_force(0.5, 0.02, 1.0, va, j_f), vector(va)) <= 1e-15)
 
 
 def test_zero_relative_flow_gives_zero_loads(boat, env):
@@ -131,9 +135,9 @@ def test_keel_lift_opposes_leeway(boat, env):
 
 def test_resistance_opposes_motion_in_both_directions(rng):
     for v in rng.normal(size=(50, 3)):
-        f = resistance(v, (1.7, 37.0, 0.5), (0.2, 2.0, 0.1))
+        f = resistance(v, (1.7, 37.0, 0.5), (0.2, 2.0, 0.1)).array()
         assert np.all(f * v <= 0) and np.allclose(resistance(-v, (1.7, 37.0, 0.5), (0.2, 2.0, 0.1)), -f)
-        t = rotational_damping(v, (0.4, 0.1, 2.6), (1.6, 0.1, 0.3))
+        t = rotational_damping(v, (0.4, 0.1, 2.6), (1.6, 0.1, 0.3)).array()
         assert np.all(t * v <= 0)
 
 
@@ -142,7 +146,7 @@ def test_restoring_rights_the_boat_and_floats_it_level():
     force, torque = restoring(R, 150.0, 150.0, 0.2, 2.0, 0.2, -0.1)
     assert np.allclose(force, 0.0)
     assert torque[0] < 0 and torque[1] > 0 and torque[2] == 0
-    force, _ = restoring(np.eye(3), 150.0, 160.0, 0.2, 2.0, 0.0, 0.0)
+    force, _ = restoring(matrix(np.eye(3)), 150.0, 160.0, 0.2, 2.0, 0.0, 0.0)
     assert np.allclose(force, [0, 0, 10.0])
 
 
@@ -155,11 +159,17 @@ def test_munk_moment_yaw_part():
 def test_rotations_are_orthonormal_and_compose(rng):
     angles = rng.uniform(-3, 3, size=(20, 3))
     for R in (rot_x(angles[:, 0]), rot_y(angles[:, 1]), rot_z(angles[:, 2]), euler_zyx(*angles.T)):
+        R = R.array()
         assert np.allclose(R @ R.mT, np.eye(3)) and np.allclose(np.linalg.det(R), 1.0)
-    vectors = rng.normal(size=(20, 3))
     R = euler_zyx(*angles.T)
-    assert np.allclose(to_body(R, to_inertial(R, vectors)), vectors)
-    assert np.allclose(skew(vectors) @ vectors[::-1, :, None], cross(vectors, vectors[::-1])[..., None])
+    composed = (rot_z(angles[:, 2]).array() @ rot_y(angles[:, 1]).array() @ rot_x(angles[:, 0]).array())
+    assert np.allclose(R.array(), composed) and np.allclose(matmul(R, R).array(), R.array() @ R.array())
+    vectors = rng.normal(size=(20, 3))
+    assert np.allclose(to_body(R, to_inertial(R, vectors)).array(), vectors)
+    assert np.allclose(to_inertial(R, vectors).array(), (R.array() @ vectors[:, :, None])[..., 0])
+    a, b = vector(vectors), vector(vectors[::-1])
+    assert np.allclose(to_inertial(skew(a), b).array(), np.cross(vectors, vectors[::-1]))
+    assert np.allclose(cross(a, b).array(), np.cross(vectors, vectors[::-1]))
 
 
 def test_wrap_angle_is_idempotent_and_preserves_the_angle(rng):
@@ -186,4 +196,5 @@ def test_kernels_broadcast_over_a_batch(boat, env, rng):
     batch = component_loads(boat, env, v, omega, wind, 0 * wind, deltas[:, 0], deltas[:, 1])
     for k in range(7):
         single = component_loads(boat, env, v[k], omega[k], wind[k], 0 * wind[k], deltas[k, 0], deltas[k, 1])
-        assert np.allclose(batch.force[k], single.force) and np.allclose(batch.torque[k], single.torque)
+        assert np.allclose(batch.force.array()[k], single.force)
+        assert np.allclose(batch.torque.array()[k], single.torque)

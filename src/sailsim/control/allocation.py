@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from ..physics.coefficients import coefficients, lift_extremes, trim_angles, with_axis
-from ..physics.frames import namespace, wrap_angle
+from ..physics.frames import Vector, namespace, vector, wrap_angle
 from ..physics.memo import by_identity
 
 __all__ = ["ALLOCATION_ITERATIONS", "lift_inverse", "rudder_allocation", "sail_angle", "search"]
@@ -136,8 +136,8 @@ def _drive(delta, flow, sail):
 
 def _flow(v_as):
     """``(beta, cos beta, sin beta)``, each ``(..., 1)``: the direction of ``(v_as,1, v_as,2)``."""
-    xp = namespace(v_as)
-    v1, v2 = v_as[..., 0:1], v_as[..., 1:2]
+    xp = namespace(v_as.x, v_as.y)
+    v1, v2 = xp.asarray(v_as.x)[..., None], xp.asarray(v_as.y)[..., None]
     inverse = 1.0 / xp.maximum(xp.sqrt(v1 * v1 + v2 * v2), 1e-300)
     return xp.atan2(v2, v1), v1 * inverse, v2 * inverse
 
@@ -150,9 +150,11 @@ def _best(candidates, drive):
 
 def sail_angle(v_as, sail, delta_s_max):
     """The sail angle ``delta_s`` (rad) of largest forward force for the apparent velocity ``v_as`` (body
-    frame ``(..., 3)``, m/s), within ``[-delta_s_max, delta_s_max]``, any sail model (module docstring):
+    frame, a :class:`~sailsim.physics.frames.Vector` or ``(..., 3)``, m/s), within
+    ``[-delta_s_max, delta_s_max]``, any sail model (module docstring):
     looked up for one sail and one travel in NumPy (fields of numbers and tuples), else searched."""
-    if type(v_as) is np.ndarray and isinstance(delta_s_max, (int, float)) and _one(sail):
+    v_as = vector(v_as)
+    if type(v_as.x) is np.ndarray and isinstance(delta_s_max, (int, float)) and _one(sail):
         return _looked_up(v_as, sail, float(delta_s_max))
     return search(v_as, sail, delta_s_max)
 
@@ -167,7 +169,7 @@ def _one(foil) -> bool:
 def _table(sail, delta_s_max: float) -> np.ndarray:
     """The best sail angle (rad) of :func:`search` at ``beta`` = -pi, -pi + ``_TABLE_STEP``, ..., pi."""
     beta = np.linspace(-math.pi, math.pi, _TABLE_SIZE)
-    return search(np.stack([np.cos(beta), np.sin(beta), 0.0 * beta], axis=-1), sail, delta_s_max)
+    return search(Vector(np.cos(beta), np.sin(beta), 0.0), sail, delta_s_max)
 
 
 def _looked_up(v_as, sail, delta_s_max: float):
@@ -188,9 +190,10 @@ def _looked_up(v_as, sail, delta_s_max: float):
 
 def search(v_as, sail, delta_s_max):
     """:func:`sail_angle` by the search of the module docstring (any namespace; per-boat sails, travels)."""
-    xp = namespace(v_as)
+    v_as = vector(v_as)
     flow = _flow(v_as)
     beta, beta_cos, beta_sin = flow
+    xp = namespace(beta)
     limit = xp.asarray(delta_s_max, dtype=xp.float64)[..., None]
     # fixed candidates: their coefficients are one sail's (or one per boat), not one per boat and angle;
     # |wrap(alpha + beta)| <= limit where cos(alpha + beta) >= cos(limit)

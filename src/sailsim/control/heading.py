@@ -21,10 +21,10 @@ import math
 from fractions import Fraction
 from typing import Any, NamedTuple
 
-from ..physics.frames import namespace, stack
+from ..physics.frames import namespace
 from . import allocation
 from .interface import Command, HeadingCommand, is_continuous
-from .sail import optimal_sail_angle
+from .sail import optimal_sail_angle_at
 
 __all__ = ["Backstepping", "backstepping", "lyapunov", "rudder_allocation", "SPEED_FLOOR", "HeadingCommands",
            "heading_commands", "heading_controller", "ContinuousHeadingController", "SampledHeadingController"]
@@ -111,8 +111,9 @@ def heading_commands(gains, boat, environment, observation, target: HeadingComma
     ``observation`` an :class:`~sailsim.control.interface.Observation`; ``target`` the reference
     ``(psi_r, psi_r_dot, psi_r_ddot)`` (rad, rad/s, rad/s^2; its ``integrate`` is the caller's business);
     ``c_hat`` ``(N,)`` (rad/s^2).  The law reads ``psi`` and ``r`` (as ``omega_3``); the rudder allocation's
-    ``|v|`` is the speed through the water ``stw``; the sail rule's apparent velocity is the paper's
-    ``v_as = v - v_w``, the opposite of the masthead's apparent wind ``(aws, awa)`` (body frame, at G).
+    ``|v|`` is the speed through the water ``stw``; the sail rule's apparent velocity, the paper's
+    ``v_as = v - v_w``, is the opposite of the masthead's apparent wind (body frame, at G): it points along
+    ``awa``, the angle that wind comes from.
     """
     o = observation
     xp = namespace(o.psi)
@@ -120,8 +121,7 @@ def heading_commands(gains, boat, environment, observation, target: HeadingComma
                        gains.k1, gains.k2, gains.k3, gains.k4)
     delta_r, saturated = rudder_allocation(law.u, o.stw, boat, environment.rho_water)
     if isinstance(gains.sail, str):  # "optimal"; else a fixed angle, a float or per-boat array
-        v_as = stack([o.aws * xp.cos(o.awa), o.aws * xp.sin(o.awa), xp.zeros_like(o.aws)])
-        delta_s = optimal_sail_angle(v_as, boat.sail, environment.rho_air, boat.limits.delta_s_max)
+        delta_s = optimal_sail_angle_at(o.awa, boat.sail, environment.rho_air, boat.limits.delta_s_max)
     else:
         delta_s = gains.sail + xp.zeros_like(delta_r)
     return HeadingCommands(delta_s, delta_r, saturated, law.c_hat_dot)

@@ -6,9 +6,9 @@ in the yawed, un-rolled frame), ``r = omega_3`` and ``p = omega_1`` are body rat
 
 from __future__ import annotations
 
-from ..physics.frames import namespace, rot_x, rot_z, stack, to_inertial
+from ..physics.frames import Vector, matmul, namespace, rot_x, rot_z, stack, to_inertial
 from ..physics.hull import coriolis, restoring
-from .base import Inputs, Kinematics, loads_on, triple
+from .base import Inputs, Kinematics, loads_on
 
 STATE_NAMES = ("x", "y", "psi", "u", "v", "r", "phi", "p")
 
@@ -19,9 +19,8 @@ def kinematics(state) -> Kinematics:
     xp = namespace(state)
     psi, V_long, V_lat, r, phi, p = (state[..., k] for k in (2, 3, 4, 5, 6, 7))
     c, s = xp.cos(phi), xp.sin(phi)
-    v = stack([V_long, V_lat * c, -V_lat * s])
-    omega = stack([p, r * s / c, r])
-    return Kinematics(rot_z(psi) @ rot_x(phi), v, omega)
+    return Kinematics(matmul(rot_z(psi), rot_x(phi)), Vector(V_long, V_lat * c, -V_lat * s),
+                      Vector(p, r * s / c, r))
 
 
 def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = True):
@@ -38,18 +37,18 @@ def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = T
     c, s = xp.cos(phi), xp.sin(phi)
     kin = kinematics(state)
     loads = loads_on(kin, inputs, boat, environment, wind, current, exact)
-    mass = triple(hull.m11, hull.m22, six.m33)
-    inertia = triple(hull.J11, six.J22, hull.J33)
+    mass = Vector(hull.m11, hull.m22, six.m33)
+    inertia = Vector(hull.J11, six.J22, hull.J33)
     coriolis_force, coriolis_torque = coriolis(mass, inertia, kin.v, kin.omega)
     weight = hull.m * environment.g
-    _, restoring_torque = restoring(kin.R, weight, weight, hull.l_phi, 0.0, phi, xp.zeros_like(phi))
+    _, restoring_torque = restoring(kin.R, weight, weight, hull.l_phi, 0.0, phi, 0.0)
     v_dot = (loads.force + coriolis_force) / mass
     omega_dot = (loads.torque + coriolis_torque + restoring_torque) / inertia
     position_dot = to_inertial(kin.R, kin.v)
     return stack([
-        position_dot[..., 0], position_dot[..., 1], state[..., 5] / c,
-        v_dot[..., 0], c * v_dot[..., 1] - s * v_dot[..., 2], omega_dot[..., 2],
-        state[..., 7], omega_dot[..., 0],
+        position_dot.x, position_dot.y, state[..., 5] / c,
+        v_dot.x, c * v_dot.y - s * v_dot.z, omega_dot.z,
+        state[..., 7], omega_dot.x,
     ])
 
 

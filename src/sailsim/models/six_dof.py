@@ -8,9 +8,9 @@ and ``C_T(nu) nu`` is (14)'s ``omega x M v``, ``omega x J omega`` plus the Munk 
 
 from __future__ import annotations
 
-from ..physics.frames import euler_zyx, namespace, scalar, stack, to_body, to_inertial
+from ..physics.frames import ZERO, Vector, euler_zyx, namespace, stack, to_body, to_inertial, vector
 from ..physics.hull import coriolis, munk_moment, resistance, restoring, rotational_damping
-from .base import Inputs, Kinematics, loads_on, triple
+from .base import Inputs, Kinematics, loads_on
 
 STATE_NAMES = ("x", "y", "psi", "u", "v", "r", "z", "phi", "theta", "w", "p", "q")
 
@@ -18,7 +18,7 @@ STATE_NAMES = ("x", "y", "psi", "u", "v", "r", "z", "phi", "theta", "w", "p", "q
 def kinematics(state) -> Kinematics:
     """``R`` from the Euler angles, ``v = (u, v, w)``, ``omega = (p, q, r)``."""
     psi, u, v, r, phi, theta, w, p, q = (state[..., k] for k in (2, 3, 4, 5, 7, 8, 9, 10, 11))
-    return Kinematics(euler_zyx(phi, theta, psi), stack([u, v, w]), stack([p, q, r]))
+    return Kinematics(euler_zyx(phi, theta, psi), Vector(u, v, w), Vector(p, q, r))
 
 
 def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = True):
@@ -33,30 +33,28 @@ def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = T
     z, phi, theta = state[..., 6], state[..., 7], state[..., 8]
     kin = kinematics(state)
     loads = loads_on(kin, inputs, boat, environment, wind, current, exact)
-    mass = triple(hull.m11, hull.m22, six.m33)
-    inertia = triple(hull.J11, six.J22, hull.J33)
+    mass = Vector(hull.m11, hull.m22, six.m33)
+    inertia = Vector(hull.J11, six.J22, hull.J33)
     coriolis_force, coriolis_torque = coriolis(mass, inertia, kin.v, kin.omega)
     volume = xp.maximum(six.displaced_volume - six.waterplane_area * z, 0.0)
     restoring_force, restoring_torque = restoring(
         kin.R, hull.m * environment.g, environment.rho_water * environment.g * volume,
         hull.l_phi, six.gm_longitudinal, phi, theta)
-    zero = 0.0 * z
-    heave_force = resistance(
-        kin.v - to_body(kin.R, current), 0.0, triple(zero, zero, six.heave_damping + zero)
-    )
-    pitch_torque = rotational_damping(kin.omega, 0.0, triple(zero, six.pitch_damping + zero, zero))
+    heave_force = resistance(kin.v - to_body(kin.R, vector(current)), ZERO,
+                             Vector(0.0, 0.0, six.heave_damping))
+    pitch_torque = rotational_damping(kin.omega, ZERO, Vector(0.0, six.pitch_damping, 0.0))
     force = loads.force + coriolis_force + restoring_force + heave_force
-    torque = (loads.torque + coriolis_torque + munk_moment(mass - scalar(hull.m), kin.v)
+    torque = (loads.torque + coriolis_torque + munk_moment(mass - Vector(hull.m, hull.m, hull.m), kin.v)
               + restoring_torque + pitch_torque)
     v_dot, omega_dot = force / mass, torque / inertia
     position_dot = to_inertial(kin.R, kin.v)
-    p, q, r = kin.omega[..., 0], kin.omega[..., 1], kin.omega[..., 2]
+    p, q, r = kin.omega
     c_phi, s_phi, c_theta, t_theta = xp.cos(phi), xp.sin(phi), xp.cos(theta), xp.tan(theta)
     return stack([
-        position_dot[..., 0], position_dot[..., 1], (s_phi * q + c_phi * r) / c_theta,
-        v_dot[..., 0], v_dot[..., 1], omega_dot[..., 2],
-        position_dot[..., 2], p + (s_phi * q + c_phi * r) * t_theta, c_phi * q - s_phi * r,
-        v_dot[..., 2], omega_dot[..., 0], omega_dot[..., 1],
+        position_dot.x, position_dot.y, (s_phi * q + c_phi * r) / c_theta,
+        v_dot.x, v_dot.y, omega_dot.z,
+        position_dot.z, p + (s_phi * q + c_phi * r) * t_theta, c_phi * q - s_phi * r,
+        v_dot.z, omega_dot.x, omega_dot.y,
     ])
 
 

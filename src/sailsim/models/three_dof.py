@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from ..physics.frames import namespace, rot_z, stack, to_inertial
+from ..physics.frames import Vector, rot_z, stack, to_inertial
 from ..physics.hull import coriolis
-from .base import Inputs, Kinematics, loads_on, triple
+from .base import Inputs, Kinematics, loads_on
 
 STATE_NAMES = ("x", "y", "psi", "u", "v", "r")
 
 
 def kinematics(state) -> Kinematics:
     """``R = R_psi``, ``v = (V_long, V_lat, 0)``, ``omega = (0, 0, r)``."""
-    xp = namespace(state)
     psi, u, v, r = state[..., 2], state[..., 3], state[..., 4], state[..., 5]
-    zero = xp.zeros_like(u)
-    return Kinematics(rot_z(psi), stack([u, v, zero]), stack([zero, zero, r]))
+    return Kinematics(rot_z(psi), Vector(u, v, 0.0), Vector(0.0, 0.0, r))
 
 
 def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = True):
@@ -23,13 +21,12 @@ def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = T
     kin = kinematics(state)
     loads = loads_on(kin, inputs, boat, environment, wind, current, exact)
     # -omega x M v = (m22 r v, -m11 r u, 0): the Coriolis terms of (17)
-    mass = triple(hull.m11, hull.m22, hull.m22)
+    mass = Vector(hull.m11, hull.m22, hull.m22)
     coriolis_force, _ = coriolis(mass, mass, kin.v, kin.omega)  # (its torque, unused here, is zero)
     acceleration = (loads.force + coriolis_force) / mass
-    r_dot = loads.torque[..., 2] / hull.J33
     position_dot = to_inertial(kin.R, kin.v)
-    return stack([position_dot[..., 0], position_dot[..., 1], state[..., 5],
-                     acceleration[..., 0], acceleration[..., 1], r_dot])
+    return stack([position_dot.x, position_dot.y, kin.omega.z, acceleration.x, acceleration.y,
+                  loads.torque.z / hull.J33])
 
 
 THREE_DOF = ("3dof", STATE_NAMES, rhs, kinematics)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from .foils import FoilLoad, keel_load, rudder_load, sail_load
+from .frames import vector
 from .hull import resistance, rotational_damping
 
 __all__ = ["Loads", "component_loads"]
@@ -39,10 +40,12 @@ def component_loads(boat, environment, v, omega, wind_body, current_body,
                     delta_s, delta_r, delta_s_dot=0.0, delta_r_dot=0.0, exact: bool = True) -> Loads:
     """All aero- and hydrodynamic loads of section 3.1 for body velocity ``v`` and rate ``omega``.
 
+    Vectors (:class:`~sailsim.physics.frames.Vector` s or ``(..., 3)`` arrays) in the body frame:
     ``wind_body`` and ``current_body`` are the true wind and current in body coordinates (m/s);
     ``delta_*`` in rad, ``delta_*_dot`` in rad/s (zero for held inputs).
     """
     hull = boat.hull
+    v, omega, wind_body, current_body = (vector(a) for a in (v, omega, wind_body, current_body))
     relative = v - current_body
     return Loads(
         sail=sail_load(boat.sail, environment.rho_air, v, omega, wind_body, delta_s, delta_s_dot, exact),

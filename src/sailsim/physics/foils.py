@@ -1,6 +1,7 @@
 """Sail, rudder and keel: apparent velocities, lift/drag force and torque (eqs. 1-7, 10-13).
 
-All vectors are body-frame coordinates ``(..., 3)``; angles in rad, speeds in m/s.  Each foil's lift and
+All vectors are body-frame :class:`~sailsim.physics.frames.Vector` s (or ``(..., 3)`` arrays, split into
+components on entry); angles in rad, speeds in m/s.  Each foil's lift and
 drag coefficients come from its model (``foil.model``, :mod:`sailsim.physics.coefficients`): the paper's
 (11) by the closed form of :func:`foil_force`, any other by :func:`model_force`.
 """
@@ -11,11 +12,12 @@ from typing import NamedTuple
 
 from .coefficients import coefficients
 from .coefficients.paper import lift_drag_coefficients
-from .frames import E1, E2, E3, cross, dot, foil_axes, namespace, norm, scalar
+from .frames import E1, E2, E3, cross, dot, foil_axes, namespace, norm, vector
+from .memo import by_identity
 
 __all__ = [
     "FoilLoad", "lift_drag_coefficients", "angle_of_attack", "full_angle_of_attack", "foil_force",
-    "model_force", "sail_load", "rudder_load", "keel_load",
+    "model_force", "sail_geometry", "rudder_geometry", "sail_load", "rudder_load", "keel_load",
 ]
 
 
@@ -29,9 +31,11 @@ class FoilLoad(NamedTuple):
 
 def angle_of_attack(apparent_velocity, normal):
     """``alpha = atan(-v_a . j / sqrt(|v_a|^2 - (v_a . j)^2))`` (sections 3.1.1-3.1.3), rad."""
-    xp = namespace(apparent_velocity)
-    across = dot(apparent_velocity, normal)
-    along = xp.sqrt(xp.maximum(dot(apparent_velocity, apparent_velocity) - across**2, 0.0))
+    apparent_velocity = vector(apparent_velocity)
+    across = dot(apparent_velocity, vector(normal))
+    square = dot(apparent_velocity, apparent_velocity)
+    xp = namespace(across, square)
+    along = xp.sqrt(xp.maximum(square - across**2, 0.0))
     return xp.atan2(-across, along)
 
 
@@ -43,20 +47,20 @@ def foil_force(lam, c0, c1, apparent_velocity, normal, exact: bool = True):
     ``exact=False`` gives the simplified force (12), which drops the ``c0`` term and is normal to the foil.
     ``lam = rho S / 2`` (kg/m).
     """
-    speed = scalar(norm(apparent_velocity))
-    across = scalar(dot(apparent_velocity, normal))
-    force = -2.0 * scalar(lam * c1) * speed * across * normal
+    apparent_velocity, normal = vector(apparent_velocity), vector(normal)
+    speed = norm(apparent_velocity)
+    force = normal * (-2.0 * (lam * c1) * speed * dot(apparent_velocity, normal))
     if exact:
-        force = force - scalar(lam * c0) * speed * apparent_velocity
+        force = force - apparent_velocity * (lam * c0 * speed)
     return force
 
 
 def _flow(apparent_velocity, chord, normal):
     """``(|v_a|^2, v_a . j, along)``: ``along`` the length of the part of ``v_a`` in the foil's plane (the
     paper's ``v_a,1,3``), signed by ``v_a . i`` (negative: the flow comes from the trailing edge)."""
-    xp = namespace(apparent_velocity)
     square = dot(apparent_velocity, apparent_velocity)
     across = dot(apparent_velocity, normal)
+    xp = namespace(square, across)
     return square, across, xp.copysign(xp.sqrt(xp.maximum(square - across * across, 0.0)),
                                        dot(apparent_velocity, chord))
 
@@ -65,9 +69,8 @@ def full_angle_of_attack(apparent_velocity, chord, normal):
     """The angle of attack on the full circle, ``alpha = atan2(-v_a . j, +-|v_a,1,3|)`` (rad, ``[-pi, pi]``),
     the sign of ``v_a . i`` on the second argument: the paper's angle (sections 3.1.1-3.1.3) where the flow
     comes from the leading edge, ``+-pi`` minus it where it comes from the trailing edge."""
-    xp = namespace(apparent_velocity)
-    _, across, along = _flow(apparent_velocity, chord, normal)
-    return xp.atan2(-across, along)
+    _, across, along = _flow(vector(apparent_velocity), vector(chord), vector(normal))
+    return namespace(across, along).atan2(-across, along)
 
 
 def model_force(lam, foil, apparent_velocity, chord, normal, exact: bool = True):
@@ -88,15 +91,33 @@ def model_force(lam, foil, apparent_velocity, chord, normal, exact: bool = True)
         return foil_force(lam, foil.c0, foil.c1, apparent_velocity, normal, exact)
     if not exact:
         raise ValueError(f"the simplified force (12) holds for model (11) only, not for model {foil.model!r}")
-    xp = namespace(apparent_velocity)
+    apparent_velocity, chord, normal = vector(apparent_velocity), vector(chord), vector(normal)
     square, across, along = _flow(apparent_velocity, chord, normal)
+    xp = namespace(square, across, along)
     speed = xp.sqrt(square)
     inverse = 1.0 / xp.maximum(speed, 1e-300)
     drag, lift = coefficients(xp.atan2(-across, along), foil, (along * inverse, -across * inverse))
     ratio = lift / (along + (along == 0.0))
     scale = lam * speed
     along_normal, along_flow = scale * ratio * square, scale * (ratio * across + drag)
-    return scalar(along_normal) * normal - scalar(along_flow) * apparent_velocity
+    return normal * along_normal - apparent_velocity * along_flow
+
+
+@by_identity(maxsize=2)
+def sail_geometry(sail, delta_s):
+    """``(i_s, j_s, GG_s)``: the sail's axes at ``delta_s`` (rad) and its lever
+    ``GG_s = r_s i - l_s i_s + h_s k`` (m).  Cached by identity: an engine passes the held angle of a step
+    to each of its stages."""
+    i_s, j_s = foil_axes(delta_s)
+    return i_s, j_s, E1 * sail.r - i_s * sail.l + E3 * sail.h
+
+
+@by_identity(maxsize=2)
+def rudder_geometry(rudder, delta_r):
+    """``(i_r, j_r, GG_r)``: the rudder's axes at ``delta_r`` (rad) and its lever
+    ``GG_r = -r_r i - l_r i_r - h_r k`` (m), cached as :func:`sail_geometry`."""
+    i_r, j_r = foil_axes(delta_r)
+    return i_r, j_r, -(E1 * rudder.r) - i_r * rudder.l - E3 * rudder.h
 
 
 def sail_load(sail, rho_air, v, omega, wind_body, delta_s, delta_s_dot, exact: bool = True) -> FoilLoad:
@@ -105,9 +126,8 @@ def sail_load(sail, rho_air, v, omega, wind_body, delta_s, delta_s_dot, exact: b
     ``GG_s = r_s i - l_s i_s + h_s k`` and ``v_as = v - v_w + omega x GG_s - l_s delta_s_dot j_s``
     (section 3.1.1); ``v``, ``omega``, ``wind_body`` are body-frame (m/s, rad/s, m/s).
     """
-    i_s, j_s = foil_axes(delta_s)
-    lever = scalar(sail.r) * E1 - scalar(sail.l) * i_s + scalar(sail.h) * E3
-    v_as = v - wind_body + cross(omega, lever) - scalar(sail.l * delta_s_dot) * j_s
+    i_s, j_s, lever = sail_geometry(sail, delta_s)
+    v_as = vector(v) - vector(wind_body) + cross(vector(omega), lever) - j_s * (sail.l * delta_s_dot)
     force = model_force(0.5 * rho_air * sail.area, sail, v_as, i_s, j_s, exact)
     return FoilLoad(force, cross(lever, force), v_as)
 
@@ -119,9 +139,8 @@ def rudder_load(
 
     ``GG_r = -r_r i - l_r i_r - h_r k`` and ``v_ar = v - v_c + omega x GG_r - l_r delta_r_dot j_r`` (3).
     """
-    i_r, j_r = foil_axes(delta_r)
-    lever = -scalar(rudder.r) * E1 - scalar(rudder.l) * i_r - scalar(rudder.h) * E3
-    v_ar = v - current_body + cross(omega, lever) - scalar(rudder.l * delta_r_dot) * j_r
+    i_r, j_r, lever = rudder_geometry(rudder, delta_r)
+    v_ar = vector(v) - vector(current_body) + cross(vector(omega), lever) - j_r * (rudder.l * delta_r_dot)
     force = model_force(0.5 * rho_water * rudder.area, rudder, v_ar, i_r, j_r, exact)
     return FoilLoad(force, cross(lever, force), v_ar)
 
@@ -131,7 +150,7 @@ def keel_load(keel, rho_water, v, omega, current_body, exact: bool = True) -> Fo
 
     ``v_ak = v - v_c + omega x GG_k``; the keel's normal is the body ``j`` axis.
     """
-    lever = -scalar(keel.h) * E3 + 0.0 * v
-    v_ak = v - current_body + cross(omega, lever)
-    force = model_force(0.5 * rho_water * keel.area, keel, v_ak, E1 + 0.0 * v, E2 + 0.0 * v, exact)
+    lever = E3 * -keel.h
+    v_ak = vector(v) - vector(current_body) + cross(vector(omega), lever)
+    force = model_force(0.5 * rho_water * keel.area, keel, v_ak, E1, E2, exact)
     return FoilLoad(force, cross(lever, force), v_ak)

@@ -1,21 +1,32 @@
-"""Frames and small vector algebra, batch-first: vectors are ``(..., 3)``, rotations ``(..., 3, 3)``.
+"""Frames and small vector algebra, batch-first, by components (a struct of arrays).
+
+A vector is a :class:`Vector` of its three components, each a float or an array of the batch shape
+``(...)`` of any array-API namespace; a matrix (a rotation) is a :class:`Vector` of its three rows.
+Kernels compute on the components as one would by hand: no ``(..., 3)`` arrays are stacked or sliced,
+and a component that is the number ``0.0`` (a 3-DOF boat's heave, its roll and pitch rates, still water)
+is a structural zero that the operators skip, as ``1.0`` in a product: the generic code does only the
+arithmetic that the boat's degrees of freedom need.  At the boundaries (states, wind and current given
+as ``(..., 3)`` arrays) :func:`vector` splits an array into components and :meth:`Vector.array` or
+:func:`stack` makes one again.
 
 Inertial frame North-West-Up, body frame at G (x forward, y to port, z up); ``R`` maps body
 coordinates to inertial ones, ``x^I = R x^B`` (the paper's ``R = R^I_B``, section 2).
-Every function takes NumPy arrays, Python floats or any array-API namespace's arrays.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
 __all__ = [
-    "namespace", "stack", "E1", "E2", "E3", "dot", "cross", "norm", "skew", "scalar",
-    "rot_x", "rot_y", "rot_z", "euler_zyx", "to_body", "to_inertial",
+    "namespace", "stack", "Vector", "vector", "matrix", "E1", "E2", "E3", "ZERO", "dot", "cross", "norm",
+    "horizontal_norm", "skew", "rot_x", "rot_y", "rot_z", "euler_zyx", "matmul", "to_body", "to_inertial",
     "foil_axes", "wrap_angle", "wind_velocity", "direction_from", "yawed",
 ]
+
+_NUMBERS = frozenset((float, int, np.float64))
 
 
 def namespace(*arrays):
@@ -28,114 +39,193 @@ def namespace(*arrays):
     return np
 
 
-def stack(arrays):
-    """``arrays`` (broadcastable, one namespace) stacked on a new last axis: ``xp.stack(..., axis=-1)``, with
-    a faster path for NumPy (most of a one-boat run's time is such small stacks)."""
-    xp = namespace(*arrays)
+def _is(a, value: float) -> bool:
+    """Whether the component ``a`` is the number ``value`` (a structural 0 or 1, not an array)."""
+    return type(a) in _NUMBERS and a == value
+
+
+def _add(a, b):
+    return b if _is(a, 0.0) else a if _is(b, 0.0) else a + b
+
+
+def _sub(a, b):
+    return a if _is(b, 0.0) else -b if _is(a, 0.0) else a - b
+
+
+def _mul(a, b):
+    if _is(a, 0.0) or _is(b, 0.0):
+        return 0.0
+    return b if _is(a, 1.0) else a if _is(b, 1.0) else a * b
+
+
+def _div(a, b):
+    return 0.0 if _is(a, 0.0) else a if _is(b, 1.0) else a / b
+
+
+def _neg(a):
+    return 0.0 if _is(a, 0.0) else -a
+
+
+class Vector(NamedTuple):
+    """A vector by its components ``x, y, z`` (module docstring), or a matrix by its rows.
+
+    ``+``, ``-``, unary ``-`` and ``abs`` act on components; ``*`` and ``/`` take a scalar (a float or a
+    batch array) or a :class:`Vector` (component by component, as ``diag(a) b``).
+    """
+
+    x: Any
+    y: Any
+    z: Any
+
+    __array_ufunc__ = None  # NumPy arrays and scalars defer to Vector's operators
+
+    def __add__(self, other):
+        return Vector(_add(self.x, other.x), _add(self.y, other.y), _add(self.z, other.z))
+
+    def __sub__(self, other):
+        return Vector(_sub(self.x, other.x), _sub(self.y, other.y), _sub(self.z, other.z))
+
+    def __neg__(self):
+        return Vector(_neg(self.x), _neg(self.y), _neg(self.z))
+
+    def __abs__(self):
+        return Vector(abs(self.x), abs(self.y), abs(self.z))
+
+    def __mul__(self, other):
+        if isinstance(other, Vector):
+            return Vector(_mul(self.x, other.x), _mul(self.y, other.y), _mul(self.z, other.z))
+        return Vector(_mul(self.x, other), _mul(self.y, other), _mul(self.z, other))
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other):
+        if isinstance(other, Vector):
+            return Vector(_div(self.x, other.x), _div(self.y, other.y), _div(self.z, other.z))
+        return Vector(_div(self.x, other), _div(self.y, other), _div(self.z, other))
+
+    def array(self):
+        """The ``(..., 3)`` array of a vector (``(..., 3, 3)`` of a matrix, rows first)."""
+        if isinstance(self.x, Vector):
+            rows = [row.array() for row in self]
+            xp = namespace(*rows)
+            return xp.stack(xp.broadcast_arrays(*rows), axis=-2)
+        return stack(list(self))
+
+
+def vector(a) -> Vector:
+    """``a`` as a :class:`Vector`: a Vector itself, a sequence of three components, or the last axis of an
+    ``(..., 3)`` array."""
+    if isinstance(a, Vector):
+        return a
+    if isinstance(a, (tuple, list)):
+        return Vector(*a)
+    return Vector(a[..., 0], a[..., 1], a[..., 2])
+
+
+def matrix(a) -> Vector:
+    """A matrix as a :class:`Vector` of its rows: a Vector itself, or an ``(..., 3, 3)`` array."""
+    return a if isinstance(a, Vector) else Vector(*(vector(a[..., i, :]) for i in range(3)))
+
+
+def stack(components):
+    """Components (floats or broadcastable arrays, one namespace) stacked on a new last axis, as
+    ``xp.stack(..., axis=-1)``; for NumPy each component stays contiguous (``v[..., k]`` a plain array)."""
+    xp = namespace(*components)
     if xp is not np:
-        return xp.stack(xp.broadcast_arrays(*arrays), axis=-1)
-    shape = np.shape(arrays[0])
-    if any(np.shape(a) != shape for a in arrays):
-        shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
-    out = np.empty((len(arrays),) + shape)  # each component contiguous: v[..., k] a plain array
-    for i, a in enumerate(arrays):
+        return xp.stack(xp.broadcast_arrays(*components), axis=-1)
+    shapes = [np.shape(a) for a in components]
+    shape = shapes[0]
+    if any(s != shape for s in shapes):
+        shape = np.broadcast_shapes(*shapes)
+    out = np.empty((len(components),) + shape)
+    for i, a in enumerate(components):
         out[i] = a
-    return np.moveaxis(out, 0, -1)
+    return out.transpose(tuple(range(1, len(shape) + 1)) + (0,))
 
 
-def scalar(x):
-    """A batch of scalars ``(...)`` as ``(..., 1)``, to scale vectors ``(..., 3)``."""
-    if type(x) is float:
-        return x
-    xp = namespace(x)
-    return xp.asarray(x)[..., None]
+#: Unit vectors e_1, e_2, e_3 and the zero vector.
+E1, E2, E3, ZERO = Vector(1.0, 0.0, 0.0), Vector(0.0, 1.0, 0.0), Vector(0.0, 0.0, 1.0), Vector(0.0, 0.0, 0.0)
 
 
-def dot(a, b):
-    """Scalar product over the last axis of ``(..., 3)`` arrays (by components: faster than a reduction)."""
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+def dot(a: Vector, b: Vector):
+    """Scalar product ``a . b``."""
+    return _add(_add(_mul(a.x, b.x), _mul(a.y, b.y)), _mul(a.z, b.z))
 
 
-#: Unit vectors e_1, e_2, e_3 (broadcast against any ``(..., 3)`` array).
-E1, E2, E3 = np.eye(3)
+def cross(a: Vector, b: Vector) -> Vector:
+    """Cross product ``a x b``."""
+    return Vector(_sub(_mul(a.y, b.z), _mul(a.z, b.y)), _sub(_mul(a.z, b.x), _mul(a.x, b.z)),
+                  _sub(_mul(a.x, b.y), _mul(a.y, b.x)))
 
 
-def cross(a, b):
-    """Cross product over the last axis of two ``(..., 3)`` arrays (by components: no gathers)."""
-    a1, a2, a3, b1, b2, b3 = a[..., 0], a[..., 1], a[..., 2], b[..., 0], b[..., 1], b[..., 2]
-    return stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
+def norm(a: Vector):
+    """Euclidean norm ``|a|``."""
+    square = dot(a, a)
+    return namespace(square).sqrt(square)
 
 
-def norm(a):
-    """Euclidean norm over the last axis."""
-    xp = namespace(a)
-    return xp.sqrt(dot(a, a))
+def horizontal_norm(a: Vector):
+    """``sqrt(a_x^2 + a_y^2)``: the norm of an inertial vector's horizontal part."""
+    square = _add(_mul(a.x, a.x), _mul(a.y, a.y))
+    return namespace(square).sqrt(square)
 
 
-def skew(x):
-    """The skew-symmetric matrix ``x_x`` with ``x_x y = x cross y`` (section 2)."""
-    xp = namespace(x)
-    zero = xp.zeros_like(x[..., 0])
-    x1, x2, x3 = x[..., 0], x[..., 1], x[..., 2]
-    rows = [xp.stack([zero, -x3, x2], axis=-1), xp.stack([x3, zero, -x1], axis=-1),
-            xp.stack([-x2, x1, zero], axis=-1)]
-    return xp.stack(rows, axis=-2)
+def skew(x: Vector) -> Vector:
+    """The skew-symmetric matrix ``x_x`` with ``x_x y = x cross y`` (section 2), by rows."""
+    return Vector(Vector(0.0, _neg(x.z), x.y), Vector(x.z, 0.0, _neg(x.x)), Vector(_neg(x.y), x.x, 0.0))
 
 
-def _rotation(angle, axis: int):
+def _cos_sin(angle):
     xp = namespace(angle)
     angle = xp.asarray(angle, dtype=xp.float64)
-    c, s = xp.cos(angle), xp.sin(angle)
-    one, zero = xp.ones_like(c), xp.zeros_like(c)
-    if axis == 0:
-        entries = [one, zero, zero, zero, c, -s, zero, s, c]
-    elif axis == 1:
-        entries = [c, zero, s, zero, one, zero, -s, zero, c]
-    else:
-        entries = [c, -s, zero, s, c, zero, zero, zero, one]
-    return xp.reshape(stack(entries), angle.shape + (3, 3))
+    return xp.cos(angle), xp.sin(angle)
 
 
-def rot_x(phi):
-    """Roll rotation ``R_phi`` of section 3.2.2."""
-    return _rotation(phi, 0)
+def rot_x(phi) -> Vector:
+    """Roll rotation ``R_phi`` of section 3.2.2, by rows."""
+    c, s = _cos_sin(phi)
+    return Vector(E1, Vector(0.0, c, -s), Vector(0.0, s, c))
 
 
-def rot_y(theta):
-    """Pitch rotation about the body y axis (positive: bow down)."""
-    return _rotation(theta, 1)
+def rot_y(theta) -> Vector:
+    """Pitch rotation about the body y axis (positive: bow down), by rows."""
+    c, s = _cos_sin(theta)
+    return Vector(Vector(c, 0.0, s), E2, Vector(-s, 0.0, c))
 
 
-def rot_z(psi):
-    """Yaw rotation ``R_psi`` of section 3.2.2."""
-    return _rotation(psi, 2)
+def rot_z(psi) -> Vector:
+    """Yaw rotation ``R_psi`` of section 3.2.2, by rows."""
+    c, s = _cos_sin(psi)
+    return Vector(Vector(c, -s, 0.0), Vector(s, c, 0.0), E3)
 
 
-def euler_zyx(phi, theta, psi):
+def to_body(R: Vector, x: Vector) -> Vector:
+    """Body coordinates ``R^T x^I`` of an inertial vector: the rows of ``R`` weighted by ``x``'s
+    components."""
+    R, x = matrix(R), vector(x)
+    return R.x * x.x + R.y * x.y + R.z * x.z
+
+
+def to_inertial(R: Vector, x: Vector) -> Vector:
+    """Inertial coordinates ``R x^B`` of a body vector."""
+    R, x = matrix(R), vector(x)
+    return Vector(dot(R.x, x), dot(R.y, x), dot(R.z, x))
+
+
+def matmul(A: Vector, B: Vector) -> Vector:
+    """The product ``A B`` of two matrices (by rows): row ``i`` is ``B^T a_i``."""
+    return Vector(*(to_body(B, row) for row in A))
+
+
+def euler_zyx(phi, theta, psi) -> Vector:
     """``R = R_psi R_theta R_phi`` (roll, pitch, yaw; reduces to ``R_psi R_phi`` of 3.2.2 at theta = 0)."""
-    return rot_z(psi) @ rot_y(theta) @ rot_x(phi)
-
-
-def to_body(R, vector_inertial):
-    """Body coordinates ``R^T x^I`` of an inertial vector (by components: no batched 3x3 matmul)."""
-    x = vector_inertial
-    return stack([R[..., 0, i] * x[..., 0] + R[..., 1, i] * x[..., 1] + R[..., 2, i] * x[..., 2]
-                  for i in range(3)])
-
-
-def to_inertial(R, vector_body):
-    """Inertial coordinates ``R x^B`` of a body vector (by components)."""
-    x = vector_body
-    return stack([R[..., i, 0] * x[..., 0] + R[..., i, 1] * x[..., 1] + R[..., i, 2] * x[..., 2]
-                  for i in range(3)])
+    return matmul(matmul(rot_z(psi), rot_y(theta)), rot_x(phi))
 
 
 def foil_axes(delta):
     """Body coordinates of a foil frame's ``i`` and ``j`` axes, rotated by ``delta`` about z (rad)."""
-    xp = namespace(delta)
-    delta = xp.asarray(delta, dtype=xp.float64)
-    c, s, zero = xp.cos(delta), xp.sin(delta), xp.zeros_like(delta)
-    return stack([c, s, zero]), stack([-s, c, zero])
+    c, s = _cos_sin(delta)
+    return Vector(c, s, 0.0), Vector(-s, c, 0.0)
 
 
 def wrap_angle(angle):
@@ -145,7 +235,7 @@ def wrap_angle(angle):
 
 
 def wind_velocity(speed, direction):
-    """True wind velocity, inertial frame: ``v_w = -speed (cos direction, sin direction, 0)``.
+    """True wind velocity, inertial frame, ``(..., 3)``: ``v_w = -speed (cos direction, sin direction, 0)``.
 
     ``direction`` is where the wind comes FROM, measured like psi (design.md section 2).
     """
@@ -158,16 +248,15 @@ def wind_velocity(speed, direction):
 
 
 def direction_from(velocity):
-    """Where a horizontal flow of inertial velocity ``(..., 3)`` comes FROM, measured like psi (rad):
-    the inverse of :func:`wind_velocity`'s direction."""
-    xp = namespace(velocity)
-    return xp.atan2(-velocity[..., 1], -velocity[..., 0])
+    """Where a horizontal flow of inertial velocity (a :class:`Vector` or ``(..., 3)``) comes FROM, measured
+    like psi (rad): the inverse of :func:`wind_velocity`'s direction."""
+    velocity = vector(velocity)
+    return namespace(velocity.x, velocity.y).atan2(_neg(velocity.y), _neg(velocity.x))
 
 
 def yawed(psi, vector_inertial):
-    """The horizontal components ``(..., 2)`` of an inertial vector in the yawed, un-heeled frame
-    ``R_psi`` (forward, to port): for the velocity of G, the paper's ``V_long, V_lat`` (3.2.2)."""
-    xp = namespace(psi, vector_inertial)
-    c, s = xp.cos(psi), xp.sin(psi)
-    x, y = vector_inertial[..., 0], vector_inertial[..., 1]
-    return stack([c * x + s * y, c * y - s * x])
+    """The horizontal components ``(forward, to port)`` of an inertial vector in the yawed, un-heeled frame
+    ``R_psi``: for the velocity of G, the paper's ``V_long, V_lat`` (3.2.2)."""
+    c, s = _cos_sin(psi)
+    x, y = vector_inertial.x, vector_inertial.y
+    return _add(_mul(c, x), _mul(s, y)), _sub(_mul(c, y), _mul(s, x))

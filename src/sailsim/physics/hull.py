@@ -1,18 +1,19 @@
 """Hull: resistance and rotational damping (3.1.4), hydrostatic restoring (3.1.5), inertial terms (9), (14).
 
-Body-frame vectors ``(..., 3)``; coefficients are per-axis triples (or broadcastable arrays).
+Body-frame vectors are :class:`~sailsim.physics.frames.Vector` s; coefficients are per-axis triples (a
+tuple, a Vector, or an ``(N, 3)`` array of one per boat).
 """
 
 from __future__ import annotations
 
-from .frames import cross, namespace, scalar, stack
+from .frames import Vector, cross, matrix, namespace, vector
 
 __all__ = ["resistance", "rotational_damping", "restoring", "coriolis", "munk_moment"]
 
 
 def _quadratic_linear(x, quadratic, linear):
-    xp = namespace(x)
-    return -xp.asarray(quadratic) * xp.abs(x) * x - xp.asarray(linear) * x
+    x = vector(x)
+    return -(vector(quadratic) * abs(x) * x) - vector(linear) * x
 
 
 def resistance(relative_velocity, quadratic, linear):
@@ -30,7 +31,8 @@ def rotational_damping(omega, quadratic, linear):
 
 
 def restoring(R, weight, buoyancy, gm_transverse, gm_longitudinal, phi, theta):
-    """Restoring force and torque of 3.1.5 in the body frame (N, N m).
+    """Restoring force and torque of 3.1.5 in the body frame (N, N m), for the rotation ``R`` (its rows, or
+    an ``(..., 3, 3)`` array).
 
     ``F_res = (F_B - m g) k_0`` with buoyancy ``F_B = rho_water g (displaced volume)``; the torque
     ``F_B x GM`` with the metacentric heights ``GM_T`` (= l_phi) and ``GM_L``:
@@ -38,24 +40,21 @@ def restoring(R, weight, buoyancy, gm_transverse, gm_longitudinal, phi, theta):
     ``F_B = m g`` is the 4-DOF ``tau_res = -m g l_phi sin(phi) e_1`` of section 3.2.2.
     """
     xp = namespace(phi, theta)
-    up_in_body = R[..., 2, :]  # k_0 in body coordinates: third row of R
-    force = scalar(buoyancy - weight) * up_in_body
-    torque = stack([
-        -buoyancy * gm_transverse * xp.sin(phi) * xp.cos(theta),
-        -buoyancy * gm_longitudinal * xp.sin(theta),
-        xp.zeros_like(phi * theta * buoyancy),
-    ])
+    up_in_body = matrix(R).z  # k_0 in body coordinates: the third row of R
+    force = up_in_body * (buoyancy - weight)
+    torque = Vector(-buoyancy * gm_transverse * xp.sin(phi) * xp.cos(theta),
+                    -buoyancy * gm_longitudinal * xp.sin(theta), 0.0)
     return force, torque
 
 
 def coriolis(mass_diag, inertia_diag, v, omega):
     """Rigid-body plus added-mass Coriolis terms on the right of (14): ``(-omega x M v, -omega x J omega)``.
 
-    ``mass_diag = (m11, m22, m33)``, ``inertia_diag = (J11, J22, J33)``, arrays ``(..., 3)``; with
-    ``omega = (0, 0, r)`` and ``v = (u, v, 0)`` the first gives the ``m22 r v`` and ``-m11 r u`` of the
-    3-DOF model (17).
+    ``mass_diag = (m11, m22, m33)``, ``inertia_diag = (J11, J22, J33)``; with ``omega = (0, 0, r)`` and
+    ``v = (u, v, 0)`` the first gives the ``m22 r v`` and ``-m11 r u`` of the 3-DOF model (17).
     """
-    return -cross(omega, mass_diag * v), -cross(omega, inertia_diag * omega)
+    v, omega, mass, inertia = vector(v), vector(omega), vector(mass_diag), vector(inertia_diag)
+    return -cross(omega, mass * v), -cross(omega, inertia * omega)
 
 
 def munk_moment(added_mass_diag, v):
@@ -63,5 +62,5 @@ def munk_moment(added_mass_diag, v):
 
     (14) leaves it out; with ``A_11 = diag(a11, a22, a33)`` its yaw part is ``-(a22 - a11) u v``.
     """
-    return -cross(v, added_mass_diag * v)
-
+    v = vector(v)
+    return -cross(v, vector(added_mass_diag) * v)

@@ -4,13 +4,17 @@
 numbers), holding the arguments so that an identity is never reused while cached: looking a result up
 costs no hashing of the arguments' contents (a table of 117 floats, a foil dataclass), which matters when
 the lookup happens at every call of a kernel.  Only for functions of immutable arguments (tuples, frozen
-dataclasses of them, numbers): the result is a function of the values, the identity only finds it fast.
+dataclasses of them, numbers, NumPy arrays that are never written to): the result is a function of the
+values, the identity only finds it fast.  Arrays of another namespace (JAX's, traced or not) are not
+cached: the function is called (a tracer's identity means nothing once its trace has ended).
 """
 
 from __future__ import annotations
 
 import functools
 from collections import OrderedDict
+
+import numpy as np
 
 __all__ = ["by_identity"]
 
@@ -23,6 +27,8 @@ def by_identity(maxsize: int = 32):
 
         @functools.wraps(function)
         def cached(*args):
+            if any(hasattr(a, "__array_namespace__") and type(a) is not np.ndarray for a in args):
+                return function(*args)
             key = tuple(a if isinstance(a, (int, float)) else id(a) for a in args)
             entry = cache.get(key)
             if entry is not None and all(x is y or x == y for x, y in zip(entry[0], args)):

@@ -36,8 +36,8 @@ from ..control.open_loop import OpenLoop
 from ..models import Model
 from ..params import Boat, Environment
 from ..physics.frames import namespace
-from .core import Loop, at
-from .diagnostics import diagnostics
+from .core import Loop, at, flow_at
+from .diagnostics import DIAGNOSTICS, diagnostics
 from .result import Result, trajectory_columns
 
 __all__ = ["METHODS", "BatchResult", "stack_dataclasses", "stack_boats", "broadcast_boat", "rk_step",
@@ -191,8 +191,17 @@ def rk_step(f: Callable, t: float, y, dt: float, method: str = "rk4"):
     a, b = METHODS[method]
     k = [f(t, y)]
     for row in a:
-        k.append(f(t + sum(row) * dt, y + dt * sum(c * ki for c, ki in zip(row, k) if c)))
-    return y + dt * sum(w * ki for w, ki in zip(b, k) if w)
+        k.append(f(t + sum(row) * dt, y + _increment(dt, row, k)))
+    return y + _increment(dt, b, k)
+
+
+def _increment(dt: float, weights, k):
+    """``sum_i (dt w_i) k_i`` over the nonzero weights."""
+    terms = [(dt * w) * ki for w, ki in zip(weights, k) if w]
+    total = terms[0]
+    for term in terms[1:]:
+        total = total + term
+    return total
 
 
 def _multiple(value: float, dt: float, name: str) -> int:
@@ -248,8 +257,8 @@ class _Engine(Loop):
     def summands(self, t, y, hold):
         """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""
         names, plant = self.model.state_names, y[:, :self.n]
-        extra = (diagnostics(self.model, plant, at(self.wind, t), at(self.current, t))
-                 if set(self.mean_columns) - set(names) else {})
+        wanted = [c for c in self.mean_columns if c in DIAGNOSTICS]
+        extra = diagnostics(self.model, plant, flow_at(self.wind, t), flow_at(self.current, t), wanted) if wanted else {}
         extra["delta_s"], extra["delta_r"] = self.angles(t, y, hold)
         return tuple(plant[:, names.index(c)] if c in names else extra[c] for c in self.mean_columns)
 

@@ -20,13 +20,16 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from ..control.interface import Command, is_continuous
 from ..models import Inputs, get_model
 from ..models.actuators import saturate, servo_rate
-from ..physics.frames import namespace
+from ..physics.frames import Vector, namespace, vector
+from ..physics.memo import by_identity
 from .sensors import measure, observe
 
-__all__ = ["EVENTS", "Hold", "Loop", "at", "event_message"]
+__all__ = ["EVENTS", "Hold", "Loop", "at", "flow_at", "event_message", "join"]
 
 
 #: The physical ends of a run (:meth:`Loop.event`), by code.
@@ -53,9 +56,39 @@ class Hold(NamedTuple):
     command: Command
 
 
+def join(parts):
+    """Arrays ``(N, k_i)`` side by side, ``(N, sum k_i)``: ``xp.concat(parts, axis=1)``, with each column of a
+    NumPy result contiguous, the layout of :func:`sailsim.physics.frames.stack` (the models' rates): the
+    engines' sums of states and rates then never mix layouts, which costs NumPy a strided pass each."""
+    xp = namespace(*parts)
+    if xp is not np:
+        return xp.concat(parts, axis=1)
+    out = np.empty((sum(p.shape[1] for p in parts), parts[0].shape[0]))
+    start = 0
+    for p in parts:
+        out[start:start + p.shape[1]] = p.T
+        start += p.shape[1]
+    return out.T
+
+
 def at(velocity, t):
     """A wind or current at ``t`` (s): the array itself, or the function's value."""
     return velocity(t) if callable(velocity) else velocity
+
+
+@by_identity(maxsize=8)
+def _components(velocity: np.ndarray) -> Vector:
+    """A velocity constant in time, ``(3,)`` or ``(N, 3)`` (m/s), as a :class:`Vector` of contiguous
+    components; a component that is zero for every boat is the structural zero ``0.0``."""
+    return Vector(*(0.0 if not np.any(c) else np.ascontiguousarray(c) for c in vector(velocity)))
+
+
+def flow_at(velocity, t) -> Vector:
+    """A wind or current at ``t`` (s) as a :class:`Vector`, as the kernels take it (:func:`at`; a NumPy
+    array's components made once, by :func:`_components`)."""
+    if type(velocity) is np.ndarray:
+        return _components(velocity)
+    return vector(at(velocity, t))
 
 
 class Loop:
@@ -84,7 +117,7 @@ class Loop:
 
     def observe(self, t, y):
         """The exact observation of ``y`` at ``t`` (s)."""
-        return observe(self.model, y[:, :self.n], t, at(self.wind, t), at(self.current, t))
+        return observe(self.model, y[:, :self.n], t, flow_at(self.wind, t), flow_at(self.current, t))
 
     def observation(self, t, y, hold: Hold):
         """What the controller sees at ``t``: the held measurement with sensors, else the exact state."""
@@ -128,28 +161,26 @@ class Loop:
         count = plant0.shape[0]
         zero = xp.zeros(count)
         servo = [] if not self.servo else [xp.zeros((count, 2)) if angles0 is None else angles0]
-        y = xp.concat([plant0, *servo], axis=1)
+        y = join([plant0, *servo])
         hold = self.measure(0.0, y, Hold(None, None, Command(zero, zero)), 0)
         state = self.controller.init(self.observation(0.0, y, hold))
         if self.continuous:
-            y, state = xp.concat([y, state[0]], axis=1), state[1]
+            y, state = join([y, state[0]]), state[1]
         y, hold = self.sample(0.0, y, hold._replace(state=state))
         if self.servo and angles0 is None:
             command = self.command(0.0, y, hold)
-            y = xp.concat([y[:, :self.n], command.delta_s[:, None], command.delta_r[:, None], y[:, self.fixed:]],
-                          axis=1)
+            y = join([y[:, :self.n], command.delta_s[:, None], command.delta_r[:, None], y[:, self.fixed:]])
         return y, hold
 
     def sample(self, t, y, hold: Hold):
         """``(y, hold)`` after the controller's sample at ``t`` (s) (a continuous-time controller's ``x``
         may jump)."""
-        xp = namespace(y)
         observation = self.observation(t, y, hold)
         if self.continuous:
             if not hasattr(self.controller, "step"):
                 return y, hold
             (x, z), _ = self.controller.step(self._state(y, hold), t, observation)
-            return xp.concat([y[:, :self.fixed], x], axis=1), hold._replace(state=z)
+            return join([y[:, :self.fixed], x]), hold._replace(state=z)
         state, command = self.controller.step(hold.state, t, observation)
         return y, hold._replace(state=state, command=self._checked(self.clip(command, y), t))
 
@@ -171,7 +202,6 @@ class Loop:
 
     def derivative(self, t, y, hold: Hold):
         """``y_dot`` ``(N, m)`` at the time ``t`` (s)."""
-        xp = namespace(y)
         n, parts = self.n, []
         if self.continuous:
             x_dot, command = self.controller.flow(self._state(y, hold), t, self.observation(t, y, hold))
@@ -186,11 +216,11 @@ class Loop:
             parts = [rate_s[:, None], rate_r[:, None]]
         else:
             inputs = Inputs(command.delta_s, command.delta_r)
-        plant_dot = self.model.rhs(y[:, :n], inputs, self.boat, self.environment, at(self.wind, t),
-                                   at(self.current, t), self.exact)
+        plant_dot = self.model.rhs(y[:, :n], inputs, self.boat, self.environment, flow_at(self.wind, t),
+                                   flow_at(self.current, t), self.exact)
         if self.continuous:
             parts.append(x_dot)
-        return xp.concat([plant_dot, *parts], axis=1) if parts else plant_dot
+        return join([plant_dot, *parts]) if parts else plant_dot
 
     def event(self, y):
         """Per boat ``(N,)``, the physical end that ``y`` has reached: 0 none, else a code of :data:`EVENTS`

@@ -4,13 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..physics.frames import direction_from, namespace, to_inertial, wrap_angle, yawed
+from ..physics.frames import (
+    direction_from,
+    horizontal_norm,
+    namespace,
+    to_inertial,
+    vector,
+    wrap_angle,
+    yawed,
+)
 
-__all__ = ["diagnostics"]
+__all__ = ["DIAGNOSTICS", "diagnostics"]
+
+#: The diagnostic columns, in file order.
+DIAGNOSTICS = ("speed", "leeway", "aws", "awa", "tws", "twa", "twd")
 
 
-def diagnostics(model, states, wind, current) -> dict[str, np.ndarray]:
-    """Speed over ground, leeway, apparent and true wind for states ``(n, n_states)``.
+def diagnostics(model, states, wind, current, names=DIAGNOSTICS) -> dict[str, np.ndarray]:
+    """Speed over ground, leeway, apparent and true wind for states ``(n, n_states)``: the columns ``names``
+    (of :data:`DIAGNOSTICS`), each ``(n,)``.
 
     - ``speed``: horizontal speed of G over ground (m/s);
     - ``leeway``: angle of the horizontal velocity through the water from the heading, positive to port (rad);
@@ -24,16 +36,22 @@ def diagnostics(model, states, wind, current) -> dict[str, np.ndarray]:
     kin = model.kinematics(states)
     ground = to_inertial(kin.R, kin.v)
     psi = states[:, model.state_names.index("psi")]
-    wind = xp.broadcast_to(wind, ground.shape)
-    through_water = yawed(psi, ground - xp.broadcast_to(current, ground.shape))
-    apparent_wind = yawed(psi, wind - ground)
-    twd = direction_from(wind)
-    return {
-        "speed": xp.hypot(ground[:, 0], ground[:, 1]),
-        "leeway": xp.atan2(through_water[:, 1], through_water[:, 0]),
-        "aws": xp.hypot(apparent_wind[:, 0], apparent_wind[:, 1]),
-        "awa": xp.atan2(-apparent_wind[:, 1], -apparent_wind[:, 0]),
-        "tws": xp.hypot(wind[:, 0], wind[:, 1]),
-        "twa": wrap_angle(twd - psi),
-        "twd": twd,
-    }
+    zero = xp.zeros_like(psi)
+    wind = vector(wind)
+    columns = {}
+    for name in names:
+        if name == "speed":
+            columns[name] = horizontal_norm(ground)
+        elif name == "leeway":
+            forward, port = yawed(psi, ground - vector(current))
+            columns[name] = xp.atan2(port, forward)
+        elif name in ("aws", "awa"):
+            forward, port = yawed(psi, wind - ground)
+            columns[name] = (xp.sqrt(forward * forward + port * port) if name == "aws"
+                             else xp.atan2(-port, -forward))
+        elif name == "tws":
+            columns[name] = zero + horizontal_norm(wind)
+        else:
+            twd = zero + direction_from(wind)
+            columns[name] = wrap_angle(twd - psi) if name == "twa" else twd
+    return columns

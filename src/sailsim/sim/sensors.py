@@ -15,7 +15,15 @@ import math
 import numpy as np
 
 from ..control.interface import Observation
-from ..physics.frames import direction_from, namespace, to_body, to_inertial, wrap_angle, yawed
+from ..physics.frames import (
+    direction_from,
+    horizontal_norm,
+    namespace,
+    to_body,
+    to_inertial,
+    vector,
+    wrap_angle,
+)
 
 __all__ = ["CHANNELS", "observe", "standard_normal", "measure"]
 
@@ -34,18 +42,17 @@ def observe(model, plant, t, wind, current) -> Observation:
     ground = to_inertial(kin.R, kin.v)
     psi = plant[:, 2]
     zero = xp.zeros_like(psi)
-    wind = xp.broadcast_to(xp.asarray(wind, dtype=xp.float64), ground.shape)
-    through_water = yawed(psi, ground - current)
+    wind = vector(wind)
     apparent = to_body(kin.R, wind) - kin.v  # the masthead's apparent wind, body frame, at G
     return Observation(
         t=zero + t, x=plant[:, 0], y=plant[:, 1], psi=psi,
         phi=plant[:, names.index("phi")] if "phi" in names else zero,
         theta=plant[:, names.index("theta")] if "theta" in names else zero,
         u=plant[:, 3], v=plant[:, 4], r=plant[:, 5],
-        stw=xp.hypot(through_water[:, 0], through_water[:, 1]),
-        sog=xp.hypot(ground[:, 0], ground[:, 1]), cog=xp.atan2(ground[:, 1], ground[:, 0]),
-        aws=xp.hypot(apparent[:, 0], apparent[:, 1]), awa=xp.atan2(-apparent[:, 1], -apparent[:, 0]),
-        tws=xp.hypot(wind[:, 0], wind[:, 1]), twd=direction_from(wind))
+        stw=horizontal_norm(ground - vector(current)),
+        sog=horizontal_norm(ground), cog=xp.atan2(ground.y, ground.x),
+        aws=horizontal_norm(apparent), awa=xp.atan2(-apparent.y, -apparent.x),
+        tws=zero + horizontal_norm(wind), twd=zero + direction_from(wind))
 
 
 def _mix(xp, z):
