@@ -19,7 +19,8 @@ a shared instant.  A boat whose state becomes non-finite is marked failed and fr
 state; the others go on.
 
 Memory: the engine keeps a few ``(N, m)`` arrays; the history ``(n_rows, N, n)`` is stored only when
-``record_every`` asks for it.  Summaries (final state and controller outputs, means over a final window)
+``record_every`` asks for it.  On glibc it asks malloc to keep the memory of its temporaries between stages
+(:func:`sailsim.sim.heap.keep_freed_memory`).  Summaries (final state and controller outputs, means over a final window)
 are always there.  :func:`sailsim.sim.jax_backend.simulate_batch_jax` runs the same engine compiled with JAX.
 """
 
@@ -38,6 +39,7 @@ from ..params import Boat, Environment
 from ..physics.frames import namespace
 from .core import Loop, at, flow_at
 from .diagnostics import DIAGNOSTICS, diagnostics
+from .heap import keep_freed_memory
 from .result import Result, trajectory_columns
 
 __all__ = ["METHODS", "BatchResult", "stack_dataclasses", "stack_boats", "broadcast_boat", "rk_step",
@@ -305,6 +307,7 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                      actuators=actuators, sensors=sensors, exact=exact, record_every=record_every,
                      mean_window=mean_window, mean_columns=mean_columns)
     count, n_steps = engine.count, engine.n_steps
+    keep_freed_memory()
     failed, t_failed = np.zeros(count, dtype=bool), np.full(count, math.nan)
     with np.errstate(all="ignore"):
         y, hold = engine.begin(np.array(state0, dtype=float))
