@@ -12,8 +12,6 @@ generic kernels: :func:`check` shows that it gives the engine's numbers.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 
@@ -67,17 +65,8 @@ def commands(state, psi_r, c_hat, gains, boat, env, wind):
     c, s = np.cos(psi), np.sin(psi)
     vax, vay = u - (c * wind[0] + s * wind[1]), v - (-s * wind[0] + c * wind[1])
     beta = np.arctan2(vay, vax)
-    best_angle = best_force = None
-    for k in range(4):  # beta / 2 + k pi / 2, the first of equal maxima kept
-        limit = boat.limits.delta_s_max
-        angle = np.clip((beta / 2 + k * math.pi / 2 + math.pi) % (2 * math.pi) - math.pi, -limit, limit)
-        force = 2.0 * np.hypot(vax, vay) * (-vax * np.sin(angle) + vay * np.cos(angle)) * np.sin(angle)
-        if best_force is None:
-            best_angle, best_force = angle, force
-        else:
-            better = force > best_force + 1e-9 * np.abs(best_force)
-            best_angle, best_force = np.where(better, angle, best_angle), np.where(better, force, best_force)
-    return best_angle, delta_r, k4 * (r - omega_d)
+    limit = boat.limits.delta_s_max  # the peak of the four candidates beta / 2 + k pi / 2 within the travel
+    return np.clip(beta / 2, -limit, limit), delta_r, k4 * (r - omega_d)
 
 
 def run(state0, wind, t_final, dt, reference, gains, boat, env):

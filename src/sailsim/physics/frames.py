@@ -39,31 +39,49 @@ def namespace(*arrays):
     return np
 
 
-def _is(a, value: float) -> bool:
-    """Whether the component ``a`` is the number ``value`` (a structural 0 or 1, not an array)."""
-    return type(a) in _NUMBERS and a == value
-
+# Arithmetic on components that skips the structural zeros and ones (numbers, not arrays): written out
+# without helper calls, as the engines call them thousands of times a step.
 
 def _add(a, b):
-    return b if _is(a, 0.0) else a if _is(b, 0.0) else a + b
+    if type(a) in _NUMBERS and a == 0.0:
+        return b
+    if type(b) in _NUMBERS and b == 0.0:
+        return a
+    return a + b
 
 
 def _sub(a, b):
-    return a if _is(b, 0.0) else -b if _is(a, 0.0) else a - b
+    if type(b) in _NUMBERS and b == 0.0:
+        return a
+    if type(a) in _NUMBERS and a == 0.0:
+        return -b
+    return a - b
 
 
 def _mul(a, b):
-    if _is(a, 0.0) or _is(b, 0.0):
-        return 0.0
-    return b if _is(a, 1.0) else a if _is(b, 1.0) else a * b
+    if type(a) in _NUMBERS:
+        if a == 0.0:
+            return 0.0
+        if a == 1.0:
+            return b
+    if type(b) in _NUMBERS:
+        if b == 0.0:
+            return 0.0
+        if b == 1.0:
+            return a
+    return a * b
 
 
 def _div(a, b):
-    return 0.0 if _is(a, 0.0) else a if _is(b, 1.0) else a / b
+    if type(a) in _NUMBERS and a == 0.0:
+        return 0.0
+    if type(b) in _NUMBERS and b == 1.0:
+        return a
+    return a / b
 
 
 def _neg(a):
-    return 0.0 if _is(a, 0.0) else -a
+    return 0.0 if type(a) in _NUMBERS and a == 0.0 else -a
 
 
 class Vector(NamedTuple):

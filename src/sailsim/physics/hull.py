@@ -12,8 +12,9 @@ __all__ = ["resistance", "rotational_damping", "restoring", "coriolis", "munk_mo
 
 
 def _quadratic_linear(x, quadratic, linear):
+    """``-c_q |x_i| x_i - c_l x_i`` per axis, as ``x_i (-c_q |x_i| - c_l)``."""
     x = vector(x)
-    return -(vector(quadratic) * abs(x) * x) - vector(linear) * x
+    return x * (-vector(quadratic) * abs(x) - vector(linear))
 
 
 def resistance(relative_velocity, quadratic, linear):
@@ -48,19 +49,20 @@ def restoring(R, weight, buoyancy, gm_transverse, gm_longitudinal, phi, theta):
 
 
 def coriolis(mass_diag, inertia_diag, v, omega):
-    """Rigid-body plus added-mass Coriolis terms on the right of (14): ``(-omega x M v, -omega x J omega)``.
+    """Rigid-body plus added-mass Coriolis terms on the right of (14): ``(-omega x M v, -omega x J omega)``,
+    computed as ``(M v) x omega`` and ``(J omega) x omega``.
 
     ``mass_diag = (m11, m22, m33)``, ``inertia_diag = (J11, J22, J33)``; with ``omega = (0, 0, r)`` and
     ``v = (u, v, 0)`` the first gives the ``m22 r v`` and ``-m11 r u`` of the 3-DOF model (17).
     """
     v, omega, mass, inertia = vector(v), vector(omega), vector(mass_diag), vector(inertia_diag)
-    return -cross(omega, mass * v), -cross(omega, inertia * omega)
+    return cross(mass * v, omega), cross(inertia * omega, omega)
 
 
 def munk_moment(added_mass_diag, v):
-    """The moment ``-v x A_11 v`` that ``C_A(nu) nu`` of (9) adds to (14), N m.
+    """The moment ``-v x A_11 v = (A_11 v) x v`` that ``C_A(nu) nu`` of (9) adds to (14), N m.
 
     (14) leaves it out; with ``A_11 = diag(a11, a22, a33)`` its yaw part is ``-(a22 - a11) u v``.
     """
     v = vector(v)
-    return -cross(v, vector(added_mass_diag) * v)
+    return cross(vector(added_mass_diag) * v, v)

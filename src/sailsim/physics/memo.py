@@ -5,8 +5,9 @@ numbers), holding the arguments so that an identity is never reused while cached
 costs no hashing of the arguments' contents (a table of 117 floats, a foil dataclass), which matters when
 the lookup happens at every call of a kernel.  Only for functions of immutable arguments (tuples, frozen
 dataclasses of them, numbers, NumPy arrays that are never written to): the result is a function of the
-values, the identity only finds it fast.  Arrays of another namespace (JAX's, traced or not) are not
-cached: the function is called (a tracer's identity means nothing once its trace has ended).
+values, the identity only finds it fast.  Arrays of another namespace (JAX's, traced or not), or tuples
+that hold them, are not cached: the function is called (a tracer's identity means nothing once its trace
+has ended).
 """
 
 from __future__ import annotations
@@ -19,6 +20,13 @@ import numpy as np
 __all__ = ["by_identity"]
 
 
+def _foreign(a) -> bool:
+    """Whether ``a`` is, or is a tuple that holds, an array of another namespace than NumPy's."""
+    if isinstance(a, tuple):
+        return any(_foreign(x) for x in a)
+    return hasattr(a, "__array_namespace__") and type(a) is not np.ndarray
+
+
 def by_identity(maxsize: int = 32):
     """A decorator: ``function(*args)`` cached by the identities of ``args`` (numbers by value)."""
 
@@ -27,7 +35,7 @@ def by_identity(maxsize: int = 32):
 
         @functools.wraps(function)
         def cached(*args):
-            if any(hasattr(a, "__array_namespace__") and type(a) is not np.ndarray for a in args):
+            if any(_foreign(a) for a in args):
                 return function(*args)
             key = tuple(a if isinstance(a, (int, float)) else id(a) for a in args)
             entry = cache.get(key)

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..control.interface import Observation
 from ..physics.frames import (
+    Vector,
     direction_from,
     horizontal_norm,
     namespace,
@@ -24,6 +25,7 @@ from ..physics.frames import (
     vector,
     wrap_angle,
 )
+from ..physics.memo import by_identity
 
 __all__ = ["CHANNELS", "observe", "standard_normal", "measure"]
 
@@ -44,6 +46,7 @@ def observe(model, plant, t, wind, current) -> Observation:
     zero = xp.zeros_like(psi)
     wind = vector(wind)
     apparent = to_body(kin.R, wind) - kin.v  # the masthead's apparent wind, body frame, at G
+    tws, twd = _true_wind(wind)
     return Observation(
         t=zero + t, x=plant[:, 0], y=plant[:, 1], psi=psi,
         phi=plant[:, names.index("phi")] if "phi" in names else zero,
@@ -52,7 +55,13 @@ def observe(model, plant, t, wind, current) -> Observation:
         stw=horizontal_norm(ground - vector(current)),
         sog=horizontal_norm(ground), cog=xp.atan2(ground.y, ground.x),
         aws=horizontal_norm(apparent), awa=xp.atan2(-apparent.y, -apparent.x),
-        tws=zero + horizontal_norm(wind), twd=zero + direction_from(wind))
+        tws=zero + tws, twd=zero + twd)
+
+
+@by_identity(maxsize=8)
+def _true_wind(wind: Vector):
+    """``(tws, twd)`` of the inertial ``wind``: once for a wind constant in time (the engines pass it again)."""
+    return horizontal_norm(wind), direction_from(wind)
 
 
 def _mix(xp, z):
