@@ -21,6 +21,8 @@ import math
 from fractions import Fraction
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from ..physics.frames import namespace
 from . import allocation
 from .interface import Command, HeadingCommand, is_continuous
@@ -278,7 +280,10 @@ class SampledHeadingController(_Tracker):
 
 
 def _select(xp, condition, new, old):
-    """``new`` where the scalar ``condition`` holds, else ``old``, leaf by leaf (nested tuples of arrays)."""
+    """``new`` where the scalar ``condition`` holds, else ``old``, leaf by leaf (nested tuples of arrays); a
+    condition known now (a Python or NumPy bool, not a traced one) picks one of them whole."""
+    if isinstance(condition, (bool, np.bool_)):
+        return new if condition else old
     if new is None:
         return None
     if isinstance(new, tuple):

@@ -27,6 +27,7 @@ __all__ = [
 ]
 
 _NUMBERS = frozenset((float, int, np.float64))
+_new = tuple.__new__
 
 
 def namespace(*arrays):
@@ -97,29 +98,42 @@ class Vector(NamedTuple):
 
     __array_ufunc__ = None  # NumPy arrays and scalars defer to Vector's operators
 
+    # the operators build their results with tuple.__new__ and unpack their operands: a third of the
+    # cost of Vector(a.x, ...) and attribute access, which the engines pay thousands of times a step
+
     def __add__(self, other):
-        return Vector(_add(self.x, other.x), _add(self.y, other.y), _add(self.z, other.z))
+        x, y, z = self
+        a, b, c = other
+        return _new(Vector, (_add(x, a), _add(y, b), _add(z, c)))
 
     def __sub__(self, other):
-        return Vector(_sub(self.x, other.x), _sub(self.y, other.y), _sub(self.z, other.z))
+        x, y, z = self
+        a, b, c = other
+        return _new(Vector, (_sub(x, a), _sub(y, b), _sub(z, c)))
 
     def __neg__(self):
-        return Vector(_neg(self.x), _neg(self.y), _neg(self.z))
+        x, y, z = self
+        return _new(Vector, (_neg(x), _neg(y), _neg(z)))
 
     def __abs__(self):
-        return Vector(abs(self.x), abs(self.y), abs(self.z))
+        x, y, z = self
+        return _new(Vector, (abs(x), abs(y), abs(z)))
 
     def __mul__(self, other):
+        x, y, z = self
         if isinstance(other, Vector):
-            return Vector(_mul(self.x, other.x), _mul(self.y, other.y), _mul(self.z, other.z))
-        return Vector(_mul(self.x, other), _mul(self.y, other), _mul(self.z, other))
+            a, b, c = other
+            return _new(Vector, (_mul(x, a), _mul(y, b), _mul(z, c)))
+        return _new(Vector, (_mul(x, other), _mul(y, other), _mul(z, other)))
 
     __rmul__ = __mul__
 
     def __truediv__(self, other):
+        x, y, z = self
         if isinstance(other, Vector):
-            return Vector(_div(self.x, other.x), _div(self.y, other.y), _div(self.z, other.z))
-        return Vector(_div(self.x, other), _div(self.y, other), _div(self.z, other))
+            a, b, c = other
+            return _new(Vector, (_div(x, a), _div(y, b), _div(z, c)))
+        return _new(Vector, (_div(x, other), _div(y, other), _div(z, other)))
 
     def array(self):
         """The ``(..., 3)`` array of a vector (``(..., 3, 3)`` of a matrix, rows first)."""
@@ -167,13 +181,17 @@ E1, E2, E3, ZERO = Vector(1.0, 0.0, 0.0), Vector(0.0, 1.0, 0.0), Vector(0.0, 0.0
 
 def dot(a: Vector, b: Vector):
     """Scalar product ``a . b``."""
-    return _add(_add(_mul(a.x, b.x), _mul(a.y, b.y)), _mul(a.z, b.z))
+    a1, a2, a3 = a
+    b1, b2, b3 = b
+    return _add(_add(_mul(a1, b1), _mul(a2, b2)), _mul(a3, b3))
 
 
 def cross(a: Vector, b: Vector) -> Vector:
     """Cross product ``a x b``."""
-    return Vector(_sub(_mul(a.y, b.z), _mul(a.z, b.y)), _sub(_mul(a.z, b.x), _mul(a.x, b.z)),
-                  _sub(_mul(a.x, b.y), _mul(a.y, b.x)))
+    a1, a2, a3 = a
+    b1, b2, b3 = b
+    return _new(Vector, (_sub(_mul(a2, b3), _mul(a3, b2)), _sub(_mul(a3, b1), _mul(a1, b3)),
+                         _sub(_mul(a1, b2), _mul(a2, b1))))
 
 
 def norm(a: Vector):
@@ -220,14 +238,14 @@ def rot_z(psi) -> Vector:
 def to_body(R: Vector, x: Vector) -> Vector:
     """Body coordinates ``R^T x^I`` of an inertial vector: the rows of ``R`` weighted by ``x``'s
     components."""
-    R, x = matrix(R), vector(x)
-    return R.x * x.x + R.y * x.y + R.z * x.z
+    (r1, r2, r3), (x1, x2, x3) = matrix(R), vector(x)
+    return r1 * x1 + r2 * x2 + r3 * x3
 
 
 def to_inertial(R: Vector, x: Vector) -> Vector:
     """Inertial coordinates ``R x^B`` of a body vector."""
-    R, x = matrix(R), vector(x)
-    return Vector(dot(R.x, x), dot(R.y, x), dot(R.z, x))
+    (r1, r2, r3), x = matrix(R), vector(x)
+    return _new(Vector, (dot(r1, x), dot(r2, x), dot(r3, x)))
 
 
 def matmul(A: Vector, B: Vector) -> Vector:

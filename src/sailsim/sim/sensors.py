@@ -60,7 +60,8 @@ def observe(model, plant, t, wind, current) -> Observation:
 
 @by_identity(maxsize=8)
 def _true_wind(wind: Vector):
-    """``(tws, twd)`` of the inertial ``wind``: once for a wind constant in time (the engines pass it again)."""
+    """``(tws, twd)`` of the inertial ``wind``: once for a wind constant in time (the engines pass the same
+    one again)."""
     return horizontal_norm(wind), direction_from(wind)
 
 
