@@ -207,18 +207,34 @@ def _optional(hint: Any) -> Any:
     return hint
 
 
-def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
-    """One field's value, parsed and checked against its type hint and metadata."""
+@functools.cache
+def _kind(hint: Any) -> tuple:
+    """``(kind, hint)``: how :func:`_value` reads a field of type ``hint`` (``X | None`` as ``X``), worked
+    out once per type hint (the ``typing`` introspection is most of a table's reading otherwise)."""
     hint = _optional(hint)
     if dataclasses.is_dataclass(hint):
-        return from_table(hint, value, file, path)
+        return "table", hint
     if hint is str:
+        return "string", hint
+    if hint == str | float:
+        return "choice or number", hint
+    if typing.get_origin(hint) is tuple:
+        return "tuple", hint
+    return {bool: "bool", int: "int", float: "float"}.get(hint, "unknown"), hint
+
+
+def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
+    """One field's value, parsed and checked against its type hint and metadata."""
+    kind, hint = _kind(hint)
+    if kind == "table":
+        return from_table(hint, value, file, path)
+    if kind == "string":
         if path in CHOICES:
             return _choice(value, file, path)
         if not isinstance(value, str):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return value
-    if hint == str | float:  # one of CHOICES[path] or a number
+    if kind == "choice or number":  # one of CHOICES[path] or a number
         if isinstance(value, str) and value in CHOICES[path]:
             return value
         if (
@@ -228,20 +244,20 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
         ):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return float(value)
-    if typing.get_origin(hint) is tuple:
+    if kind == "tuple":
         args = typing.get_args(hint)
         if not isinstance(value, list) or (args[-1] is not Ellipsis and len(value) != len(args)):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return tuple(_value(args[0], meta, v, file, f"{path}[{i}]") for i, v in enumerate(value))
-    if hint is bool:
+    if kind == "bool":
         if not isinstance(value, bool):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return value
-    if hint is int:
+    if kind == "int":
         if isinstance(value, bool) or not isinstance(value, int) or not CHECKS[meta["check"]][0](value):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return value
-    if hint is float:
+    if kind == "float":
         return _number(value, meta["check"], meta["unit"], file, path)
     raise TypeError(f"sailsim.io cannot read a field of type {hint} ({path})")
 

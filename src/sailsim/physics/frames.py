@@ -291,8 +291,9 @@ def direction_from(velocity):
 
 
 def yawed(psi, vector_inertial):
-    """The horizontal components ``(forward, to port)`` of an inertial vector in the yawed, un-heeled frame
-    ``R_psi``: for the velocity of G, the paper's ``V_long, V_lat`` (3.2.2)."""
+    """The horizontal components ``(forward, to port)`` of an inertial vector (a :class:`Vector` or
+    ``(..., 3)``) in the yawed, un-heeled frame ``R_psi``: for the velocity of G, the paper's
+    ``V_long, V_lat`` (3.2.2)."""
     c, s = _cos_sin(psi)
-    x, y = vector_inertial.x, vector_inertial.y
+    x, y, _ = vector(vector_inertial)
     return _add(_mul(c, x), _mul(s, y)), _sub(_mul(c, y), _mul(s, x))
