@@ -184,20 +184,22 @@ class Loop:
         state, command = self.controller.step(hold.state, t, observation)
         return y, hold._replace(state=state, command=self._checked(self.clip(command, y), t))
 
-    def command(self, t, y, hold: Hold) -> Command:
-        """The command in force at ``t`` (s): a continuous-time controller's flow, else the held one."""
+    def command(self, t, y, hold: Hold, observation=None) -> Command:
+        """The command in force at ``t`` (s): a continuous-time controller's flow (at ``observation``, by
+        default the controller's at ``t``), else the held one."""
         if not self.continuous:
             return hold.command
-        _, command = self.controller.flow(self._state(y, hold), t, self.observation(t, y, hold))
+        observation = self.observation(t, y, hold) if observation is None else observation
+        _, command = self.controller.flow(self._state(y, hold), t, observation)
         return self._checked(self.clip(command, y), t)
 
     # --------------------------------------------------------------------------------------- plant
 
-    def angles(self, t, y, hold: Hold):
+    def angles(self, t, y, hold: Hold, observation=None):
         """The actual sail and rudder angles ``(N,)`` (rad) at ``t``: the servo states or the command."""
         if self.servo:
             return y[:, self.n], y[:, self.n + 1]
-        command = self.command(t, y, hold)
+        command = self.command(t, y, hold, observation)
         return command.delta_s, command.delta_r
 
     def derivative(self, t, y, hold: Hold):
@@ -235,14 +237,18 @@ class Loop:
 
     # ------------------------------------------------------------------------------------ recording
 
-    def outputs(self, t, y, hold: Hold) -> dict:
+    def outputs(self, t, y, hold: Hold, observation=None) -> dict:
         """The controller's extra trajectory columns at ``t`` (s), each ``(N,)``."""
         if not hasattr(self.controller, "outputs"):
             return {}
-        return dict(self.controller.outputs(self._state(y, hold), t, self.observation(t, y, hold)))
+        observation = self.observation(t, y, hold) if observation is None else observation
+        return dict(self.controller.outputs(self._state(y, hold), t, observation))
 
     def row(self, t, y, hold: Hold):
         """What a trajectory row records at ``t`` (s): plant states ``(N, n)``, actual angles ``(N, 2)`` and the
-        controller's outputs, a dict of ``(N,)``."""
+        controller's outputs, a dict of ``(N,)`` (the controller's observation made once for both)."""
         xp = namespace(y)
-        return y[:, :self.n], xp.stack(self.angles(t, y, hold), axis=1), self.outputs(t, y, hold)
+        needed = (self.continuous and not self.servo) or hasattr(self.controller, "outputs")
+        observation = self.observation(t, y, hold) if needed else None
+        return (y[:, :self.n], xp.stack(self.angles(t, y, hold, observation), axis=1),
+                self.outputs(t, y, hold, observation))

@@ -65,7 +65,10 @@ class Run:
                                    current_model(scenario.current))
         if controller is None:
             controller = scenario_controller(scenario.control, scenario.mission, boat, environment)
-        self.loop = loop = Loop(self.model, boat, environment, self.wind, self.current, controller,
+        # a wind or current constant in time goes to the loop as its array: split once, not sampled per call
+        wind = self.wind(0.0) if scenario.wind.model == "constant" else self.wind
+        current = self.current(0.0) if scenario.current.model == "constant" else self.current
+        self.loop = loop = Loop(self.model, boat, environment, wind, current, controller,
                                 actuators=scenario.actuators, sensors=scenario.sensors,
                                 exact=scenario.forces == "exact")
         angles0 = None
