@@ -1,5 +1,5 @@
 """A naive, hand-vectorised NumPy loop of the 3-DOF closed loop: the reference the batched engine is timed
-against (``benchmarks/run.py``).
+against (``benchmarks/speed.py``).
 
 The same physics and step as :func:`sailsim.sim.simulate_batch` runs for the Fig. 4 case with the heading
 controller sampled at every step: the 3-DOF model (17)-(18) with the exact foil force of (1) and (11)
