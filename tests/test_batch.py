@@ -270,3 +270,15 @@ def test_inputs_are_checked_on_entry():
     jump.period = 0.07
     with pytest.raises(ValueError, match="the controller's period"):
         simulate_batch("3dof", DEFAULT_BOAT, np.zeros((1, 6)), t_final=1.0, controller=jump)
+
+
+def test_a_wind_array_changed_in_place_between_runs_is_read_again():
+    """The engine splits a constant wind into components once per run, from a read-only copy of its own."""
+    state0 = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (2, 1))
+    wind = np.tile([-5.0, 0.0, 0.0], (2, 1))
+    first = simulate_batch("3dof", DEFAULT_BOAT, state0, t_final=1.0, wind=wind, delta_s=0.5)
+    wind[:, 1] = 3.0
+    again = simulate_batch("3dof", DEFAULT_BOAT, state0, t_final=1.0, wind=wind, delta_s=0.5)
+    fresh = simulate_batch("3dof", DEFAULT_BOAT, state0, t_final=1.0, wind=wind.copy(), delta_s=0.5)
+    assert not np.allclose(first.final, again.final) and np.array_equal(again.final, fresh.final)
+    assert np.array_equal(again.wind, wind) and again.wind is not wind

@@ -198,3 +198,15 @@ def test_kernels_broadcast_over_a_batch(boat, env, rng):
         single = component_loads(boat, env, v[k], omega[k], wind[k], 0 * wind[k], deltas[k, 0], deltas[k, 1])
         assert np.allclose(batch.force.array()[k], single.force)
         assert np.allclose(batch.torque.array()[k], single.torque)
+
+
+def test_a_foil_angle_changed_in_place_gives_the_new_loads(boat, env):
+    """The foils' geometry is cached by identity for the engines' read-only held angles: an array of the
+    caller's, changed in place between two calls, is read again."""
+    delta = np.array([0.3, 0.5])
+    v, wind = np.array([1.0, 0.0, 0.0]), np.array([-3.0, 1.0, 0.0])
+    first = sail_load(boat.sail, env.rho_air, v, np.zeros(3), wind, delta, 0.0).force.array()
+    delta[:] = [0.1, 0.2]
+    again = sail_load(boat.sail, env.rho_air, v, np.zeros(3), wind, delta, 0.0).force.array()
+    fresh = sail_load(boat.sail, env.rho_air, v, np.zeros(3), wind, np.array([0.1, 0.2]), 0.0).force.array()
+    assert not np.allclose(first, again) and np.array_equal(again, fresh)

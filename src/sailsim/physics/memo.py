@@ -4,10 +4,10 @@
 numbers), holding the arguments so that an identity is never reused while cached: looking a result up
 costs no hashing of the arguments' contents (a table of 117 floats, a foil dataclass), which matters when
 the lookup happens at every call of a kernel.  Only for functions of immutable arguments (tuples, frozen
-dataclasses of them, numbers, NumPy arrays that are never written to): the result is a function of the
-values, the identity only finds it fast.  Arrays of another namespace (JAX's, traced or not), or tuples
-that hold them, are not cached: the function is called (a tracer's identity means nothing once its trace
-has ended).
+dataclasses of them, numbers, read-only NumPy arrays): the result is a function of the values, the
+identity only finds it fast.  Arguments that may change under one identity (a writeable NumPy array, an
+array of another namespace, JAX's, traced or not; or a tuple holding one) are not cached: the function is
+called.  The engines' held commands and constant winds are read-only arrays of their own.
 """
 
 from __future__ import annotations
@@ -20,11 +20,15 @@ import numpy as np
 __all__ = ["by_identity"]
 
 
-def _foreign(a) -> bool:
-    """Whether ``a`` is, or is a tuple that holds, an array of another namespace than NumPy's."""
+def _changeable(a) -> bool:
+    """Whether ``a`` is, or is a tuple that holds, an array that may change under one identity: a writeable
+    NumPy array, or an array of another namespace (a JAX tracer's identity means nothing once its trace has
+    ended)."""
     if isinstance(a, tuple):
-        return any(_foreign(x) for x in a)
-    return hasattr(a, "__array_namespace__") and type(a) is not np.ndarray
+        return any(_changeable(x) for x in a)
+    if type(a) is np.ndarray:
+        return a.flags.writeable
+    return hasattr(a, "__array_namespace__")
 
 
 def by_identity(maxsize: int = 32):
@@ -35,7 +39,7 @@ def by_identity(maxsize: int = 32):
 
         @functools.wraps(function)
         def cached(*args):
-            if any(_foreign(a) for a in args):
+            if any(_changeable(a) for a in args):
                 return function(*args)
             key = tuple(a if isinstance(a, (int, float)) else id(a) for a in args)
             entry = cache.get(key)

@@ -76,11 +76,22 @@ def at(velocity, t):
     return velocity(t) if callable(velocity) else velocity
 
 
+def _read_only(velocity):
+    """A wind or current: a NumPy array as a read-only copy (the loop's own, whose components
+    :func:`flow_at` makes once), a function or another namespace's array as it is."""
+    if type(velocity) is not np.ndarray:
+        return velocity
+    velocity = np.array(velocity, dtype=float)
+    velocity.flags.writeable = False
+    return velocity
+
+
 @by_identity(maxsize=8)
 def _components(velocity: np.ndarray) -> Vector:
-    """A velocity constant in time, ``(3,)`` or ``(N, 3)`` (m/s), as a :class:`Vector` of contiguous
-    components; a component that is zero for every boat is the structural zero ``0.0``."""
-    return Vector(*(0.0 if not np.any(c) else np.ascontiguousarray(c) for c in vector(velocity)))
+    """A velocity constant in time, ``(3,)`` or ``(N, 3)`` (m/s, read-only), as a :class:`Vector` of
+    contiguous read-only components; a component that is zero for every boat is the structural zero
+    ``0.0``."""
+    return Vector(*(0.0 if not np.any(c) else _read_only(c) for c in vector(velocity)))
 
 
 def flow_at(velocity, t) -> Vector:
@@ -108,7 +119,8 @@ class Loop:
         self.n = len(self.model.state_names)
         self.servo = actuators is not None and actuators.kind == "servo"
         self.fixed = self.n + (2 if self.servo else 0)  # columns of y before the controller's x
-        self.boat, self.environment, self.wind, self.current = boat, environment, wind, current
+        self.boat, self.environment = boat, environment
+        self.wind, self.current = (_read_only(v) for v in (wind, current))
         self.controller, self.actuators, self.sensors, self.exact = controller, actuators, sensors, exact
         self.continuous = is_continuous(controller)
         self.check = check
