@@ -55,20 +55,23 @@ def test_sternway_past_the_models_range_is_an_event():
 
 
 def test_a_spent_step_budget_stops_the_run_and_names_the_likely_cause(tmp_path, capsys):
-    case = scenario(t_final=10.0, wind={"speed": 5.0}, solver={"max_step": 1e-300, "max_steps": 500})
+    """Tolerances so tight that the steps shrink: the budget is spent at run time (a max_step too small for
+    the budget is refused up front, tests/test_hostile.py)."""
+    case = scenario(t_final=10.0, wind={"speed": 5.0}, initial={"psi": 1.57, "u": 1.0},
+                    control={"delta_s": -0.8}, solver={"rtol": 1e-13, "atol": 1e-13, "max_steps": 200})
     result = simulate(case)
-    assert result.event == "budget" and "max_steps = 500 is spent" in result.message
-    assert 'method = "LSODA" or "BDF"' in result.message and len(result) == 1
-    path = tmp_path / "tiny.toml"
+    assert result.event == "budget" and "max_steps = 200 is spent" in result.message
+    assert 'method = "LSODA" or "BDF"' in result.message and 1 <= len(result) < 20
+    path = tmp_path / "tight.toml"
     path.write_text(scenario_to_toml(case))
     assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 1
-    assert "max_steps = 500 is spent" in capsys.readouterr().err
-    assert (tmp_path / "out" / "trajectory.csv").read_text().count("\n") == 2  # the header and row 0
+    assert "max_steps = 200 is spent" in capsys.readouterr().err
+    assert (tmp_path / "out" / "trajectory.csv").read_text().count("\n") == len(result) + 1  # header, rows
 
 
 def test_a_wall_clock_budget_stops_a_long_run():
     result = simulate(scenario(t_final=1e6, output_dt=1000.0, wind={"speed": 5.0},
-                               solver={"engine": "numpy", "max_wall_time": 0.5}))
+                               solver={"engine": "numpy", "max_wall_time": 0.5, "max_steps": 10**9}))
     assert result.event == "budget" and "max_wall_time = 0.5 s is spent" in result.message
     assert len(result) >= 1
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .io_foils import check_foils, replaced_models, resolve_tables
-from .params import CHECKS, Boat, Environment
+from .params import CHECKS, Boat, Environment, GustyWind, TidalCurrent
 from .presets import PRESETS, complete_six_dof
 from .scenario import (
     ACTUATOR_KINDS,
@@ -59,6 +59,8 @@ __all__ = [
     "preset_table",
     "write_columns",
     "field_unit",
+    "shown",
+    "as_real",
 ]
 
 #: Fields that take one of a fixed set of strings: dotted path (from the scenario's root) -> allowed values.
@@ -106,20 +108,42 @@ class _Missing:
 MISSING = _Missing()
 
 
+#: The longest value an error message shows whole (characters of its ``repr``).
+_SHOWN_LENGTH = 120
+
+
+def shown(value: Any) -> str:
+    """``value`` as an error message shows it: its ``repr``, an integer of more than 20 digits by its leading
+    digits and its number of digits (such as a 400-digit one, out of a float's range), and any other
+    ``repr`` longer than 120 characters cut, with its length."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20:
+        digits = int(math.log10(abs(value))) + 1
+        digits += abs(value) >= 10**digits  # log10 rounds near powers of ten
+        digits -= abs(value) < 10 ** (digits - 1)
+        lead = str(abs(value) // 10 ** (digits - 6))
+        return f"{'-' * (value < 0)}{lead[0]}.{lead[1:]}e+{digits - 1} (an integer of {digits} digits)"
+    text = repr(value)
+    if len(text) <= _SHOWN_LENGTH:
+        return text
+    size = f"{len(value)} items" if isinstance(value, (list, tuple, dict)) else f"{len(text)} characters"
+    return f"{text[:_SHOWN_LENGTH - 20]}... ({size})"
+
+
 class InputError(Exception):
     """A bad input: names the file, the dotted field, the value and what was expected.
 
     Attributes: ``file`` (the path, or ``"<scenario>"`` for a dict), ``field`` (dotted, e.g.
     ``"boat.hull.m"``; ``""`` for the whole file), ``value`` (:data:`MISSING` when absent) and
     ``expected`` (words with the unit, the range or the allowed values).  ``problem`` replaces the
-    default ``field 'F' = VALUE`` part of the message (unknown key, missing file, TOML syntax).
+    default ``field 'F' = VALUE`` part of the message (unknown key, missing file, TOML syntax); the message
+    shows the value by :func:`shown` (a huge one abbreviated).
     """
 
     def __init__(
         self, file: Any, field: str = "", value: Any = None, expected: str = "", *, problem: str | None = None
     ):
         self.file, self.field, self.value, self.expected = str(file), field, value, expected
-        problem = f"field '{field}' = {value!r}" if problem is None else problem
+        problem = f"field '{field}' = {shown(value)}" if problem is None else problem
         super().__init__(f"{self.file}: {problem}" + (f": expected {expected}" if expected else ""))
 
 
@@ -135,7 +159,7 @@ def _unit_words(unit: str) -> str:
 
 
 def _number_words(check: str, unit: str) -> str:
-    return f"{CHECKS[check][1]} ({_unit_words(unit)})"
+    return CHECKS[check][1] + ("" if unit == "-" else f" ({_unit_words(unit)})")
 
 
 def _table(value: Any, file: str, path: str) -> dict:
@@ -145,9 +169,26 @@ def _table(value: Any, file: str, path: str) -> dict:
     return value
 
 
+def as_real(value: Any) -> float | None:
+    """``value`` as a float if it is an int or a float (not a bool) within a float's range, else None (an
+    integer such as ``10**400``, which TOML reads whole, is no float)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
+def _passes(value: Any, check: str) -> bool:
+    """Whether ``value`` is a number within a float's range that passes ``CHECKS[check]``."""
+    real = as_real(value)
+    return real is not None and CHECKS[check][0](value if isinstance(value, int) else real)
+
+
 def _number(value: Any, check: str, unit: str, file: str, path: str) -> float:
     """``value`` as a float: an int or float (not a bool) passing ``CHECKS[check]``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not CHECKS[check][0](float(value)):
+    if not _passes(value, check):
         raise InputError(file, path, value, _number_words(check, unit))
     return float(value)
 
@@ -217,11 +258,7 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
     if hint == str | float:  # one of CHOICES[path] or a number
         if isinstance(value, str) and value in CHOICES[path]:
             return value
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float))
-            or not CHECKS[meta["check"]][0](float(value))
-        ):
+        if not _passes(value, meta["check"]):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return float(value)
     if typing.get_origin(hint) is tuple:
@@ -234,7 +271,7 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
             raise InputError(file, path, value, _expected(hint, meta, path))
         return value
     if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int) or not CHECKS[meta["check"]][0](value):
+        if not isinstance(value, int) or not _passes(value, meta["check"]):
             raise InputError(file, path, value, _expected(hint, meta, path))
         return value
     if hint is float:
@@ -280,8 +317,10 @@ def read_toml(path: str | Path) -> dict:
     try:
         with path.open("rb") as f:
             return tomllib.load(f)
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+    except UnicodeDecodeError as err:
         raise InputError(path, problem=f"invalid TOML: {err}") from None
+    except ValueError as err:  # TOMLDecodeError, or an integer of more digits than Python converts
+        raise InputError(path, problem=f"invalid TOML: {str(err).split('; use sys.')[0]}") from None
 
 
 def load_boat(path: str | Path, environment: Environment = Environment()) -> Boat:
@@ -474,12 +513,41 @@ def _initial_from_table(table: Any, model: str, actuators: str, file: str) -> di
     return _full_initial(model, actuators, values)
 
 
+def _check_budget(scenario: Scenario, file: str) -> None:
+    """That no count of the run exceeds its step budget ``[solver] max_steps``: its steps of at most
+    ``max_step``, its sample instants (the controller's, a replay's, the sensors', the guidance's: each
+    starts a step), the points of a gusty wind's grid and the periods of a tide (more than the run has steps
+    are more than it resolves).  Past its budget a run stops: such a run, certain to stop, is refused."""
+    t_final, budget, control = scenario.t_final, scenario.solver.max_steps, scenario.control
+    counts = [("solver.max_step", scenario.solver.max_step, "s", "step", "steps of at most max_step")]
+    for path, law in (("control", control), ("control.fallback", getattr(control, "fallback", None))):
+        if isinstance(getattr(law, "sampling", None), float):
+            counts.append((f"{path}.sampling", law.sampling, "Hz", "rate", "samples of the controller"))
+    if isinstance(control, Replay):
+        counts.append(("control.period", control.period, "s", "period", "samples of the commands"))
+    if scenario.sensors is not None:
+        counts.append(("sensors.rate", scenario.sensors.rate, "Hz", "rate", "updates of the sensors"))
+    if scenario.mission is not None:
+        counts.append(("mission.rate", scenario.mission.rate, "Hz", "rate", "samples of the guidance"))
+    if isinstance(scenario.wind, GustyWind):
+        counts.append(("wind.grid_dt", scenario.wind.grid_dt, "s", "grid step", "points of the wind's grid"))
+    if isinstance(scenario.current, TidalCurrent):
+        counts.append(("current.period", scenario.current.period, "s", "period", "periods of the tide"))
+    for path, value, unit, noun, what in counts:
+        rate = unit == "Hz"
+        if (t_final * value if rate else t_final / value) > budget:
+            bound = f"{'<=' if rate else '>='} {budget / t_final if rate else t_final / budget:.3g} {unit}"
+            raise InputError(file, path, value, f"a {noun} {bound}: the run of t_final = {t_final:g} s would "
+                             f"have more {what} than its budget of solver.max_steps = {budget}")
+
+
 def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Path = ".") -> Scenario:
     """A validated, fully resolved :class:`Scenario` from a parsed scenario table.
 
     ``file`` names the source in errors; a ``[boat] file`` is relative to ``base_dir``.  The boat's
     6-DOF defaults are filled for the scenario's environment, and ``initial`` holds every state of the
-    run (zero where not given).  Cross-field checks: ``output_dt <= t_final``; a ``[control.reference]``
+    run (zero where not given).  Cross-field checks: ``output_dt <= t_final``; the run's counts within its
+    step budget (:func:`_check_budget`); a ``[control.reference]``
     (series checked) without a ``[mission]`` and none with one; a wind schedule's series.
     """
     data = _table(data, file, "")
@@ -508,12 +576,35 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
         raise InputError(
             file, "output_dt", scenario.output_dt, f"a number <= t_final = {scenario.t_final!r} (s)"
         )
+    _check_budget(scenario, file)
     origin = scenario.origin
     if origin is not None and not (-90 < origin[0] < 90 and -180 <= origin[1] <= 180):
         raise InputError(file, "origin", list(origin),
                          "[latitude, longitude] in degrees, latitude in (-90, 90), longitude in [-180, 180]")
     initial = _initial_from_table(data.get("initial", {}), scenario.model, scenario.actuators.kind, file)
-    return dataclasses.replace(scenario, initial=initial)
+    scenario = dataclasses.replace(scenario, initial=initial)
+    _check_angles(scenario, file)
+    return scenario
+
+
+def _check_angles(scenario: Scenario, file: str) -> None:
+    """That each actuator angle the scenario fixes (open-loop angles, a fixed sail angle, the servos' start)
+    is within the boat's travel, ``[boat.limits] delta_s_max, delta_r_max``: the actuator goes no further."""
+    limits = scenario.boat.limits
+    travel = {"delta_s": ("delta_s_max", limits.delta_s_max), "delta_r": ("delta_r_max", limits.delta_r_max)}
+    control = scenario.control
+    initial = scenario.initial
+    angles = [(f"initial.{name}", name, initial[name]) for name in travel if name in initial]
+    for path, law in (("control", control), ("control.fallback", getattr(control, "fallback", None))):
+        if isinstance(law, OpenLoop):
+            angles += [(f"{path}.{name}", name, getattr(law, name)) for name in travel]
+        elif isinstance(law, HeadingControl) and isinstance(law.sail, float):
+            angles.append((f"{path}.sail", "delta_s", law.sail))
+    for path, name, value in angles:
+        limit_name, limit = travel[name]
+        if abs(value) > limit:
+            raise InputError(file, path, value, f"an angle in [-{limit:.6g}, {limit:.6g}] (rad), the boat's "
+                                                f"travel (boat.limits.{limit_name})")
 
 
 def _as_table(value: Any) -> Any:

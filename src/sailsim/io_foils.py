@@ -12,9 +12,10 @@ without it keep working) and gives that model's keys and no other (:mod:`sailsim
 
 A CSV table has the columns ``alpha_deg, cl, cd`` (a header row naming them, in any order; lines that
 start with ``#`` are comments, where its source belongs), one row per angle of attack in degrees,
-strictly increasing from 0 to 180 (extended by symmetry: ``C_L`` odd, ``C_D`` even, so ``C_L`` is 0 at
-0 and 180) or from -180 to 180 (the two ends equal), finite numbers, ``cd >= 0``, and a lift that rises
-above 0 between 0 and 90 deg and falls below 0 between -90 and 0 deg.  A bad table or key raises the
+increasing (by at least 0.001 deg) from 0 to 180 (extended by symmetry: ``C_L`` odd, ``C_D`` even, so
+``C_L`` is 0 at 0 and 180) or from -180 to 180 (the two ends equal), finite numbers, ``|cl| <= 1000`` and
+``0 <= cd <= 1000``, and a lift that rises above 0 between 0 and 90 deg and falls below 0 between -90 and
+0 deg.  A bad table or key raises the
 one-line :class:`sailsim.io.InputError`.
 """
 
@@ -41,12 +42,22 @@ FOILS = ("sail", "rudder", "keel")
 #: The fields of a coefficient model (all but ``model``), as written in files.
 _PARAMETERS = tuple(f.name for f in dataclasses.fields(FoilModel) if f.name != "model")
 _TOLERANCE = 1e-9  # on the ends of a table's angles (deg) and on its C_L there (1)
+#: The closest angles of a table (deg: finer than any measurement; the lookup keeps a bucket per spacing) and
+#: its largest coefficient (a foil's are of order one): the cubics' coefficients stay far from overflow.
+_SPACING = 1e-3
+_LARGEST = 1e3
 
 
 def _error(*args, **kwargs):
     from .io import InputError  # sailsim.io imports this module
 
     return InputError(*args, **kwargs)
+
+
+def _shown(value) -> str:
+    from .io import shown
+
+    return shown(value)
 
 
 def _join(prefix: str, key: str) -> str:
@@ -84,11 +95,15 @@ def _table_problem(alpha, cl, cd, unit: str):
             ),
         )
     for k in range(1, len(alpha)):
-        if not alpha[k] > alpha[k - 1]:
-            return "alpha_deg", k, f"angles strictly increasing ({unit}): the one before is {alpha[k - 1]!r}"
+        if not degrees[k] - degrees[k - 1] >= _SPACING:
+            return "alpha_deg", k, (f"angles strictly increasing ({unit}), by at least {_SPACING:g} deg: the "
+                                    f"one before is {alpha[k - 1]!r}")
+    for k, value in enumerate(cl):
+        if not abs(value) <= _LARGEST:
+            return "cl", k, f"a lift coefficient of magnitude at most {_LARGEST:g} (dimensionless)"
     for k, value in enumerate(cd):
-        if not value >= 0.0:
-            return "cd", k, "a drag coefficient >= 0 (dimensionless)"
+        if not 0.0 <= value <= _LARGEST:
+            return "cd", k, f"a drag coefficient >= 0, at most {_LARGEST:g} (dimensionless)"
     if abs(degrees[0]) <= _TOLERANCE:
         for k in (0, len(cl) - 1):
             if abs(cl[k]) > _TOLERANCE:
@@ -151,7 +166,7 @@ def read_table(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                     path,
                     name,
                     cell,
-                    problem=f"line {number}, column '{name}' = {cell.strip()!r}",
+                    problem=f"line {number}, column '{name}' = {_shown(cell.strip())}",
                     expected=f"a finite number ({units[name]})",
                 )
             values[name].append(value)

@@ -42,6 +42,10 @@ CHECKS: dict[str, tuple[Any, str]] = {
     "positive_or_inf": (lambda x: not math.isnan(x) and x > 0, "a number > 0 (inf allowed)"),
     "acute": (lambda x: math.isfinite(x) and 0 < x < math.pi / 2, "an angle in (0, pi/2)"),
     "acute_or_zero": (lambda x: math.isfinite(x) and 0 <= x < math.pi / 2, "an angle in [0, pi/2)"),
+    "seed": (lambda x: 0 <= x < 2**64, "from 0 to 2^64 - 1"),  # the engines hash seeds as 64-bit integers
+    # scipy raises a relative tolerance below 100 epsilons to that; 1 or more: errors as large as the state
+    "relative_tolerance": (lambda x: 100 * 2.0**-52 <= x < 1, "a number in [2.22e-14, 1)"),
+    "tolerance": (lambda x: 0 < x < 1, "a number in (0, 1)"),
 }
 
 
@@ -279,7 +283,7 @@ class GustyWind(Wind):
         math.radians(10.0), unit="rad", check="nonnegative", doc="standard deviation of the direction"
     )
     shift_time_constant: float = param(60.0, unit="s", check="positive", doc="correlation time of the shifts")
-    seed: int = param(0, unit="-", check="nonnegative", doc="seed of the random gusts and shifts")
+    seed: int = param(0, unit="-", check="seed", doc="seed of the random gusts and shifts")
     grid_dt: float = param(1.0, unit="s", check="positive", doc="time step of the sampled processes")
 
 

@@ -126,8 +126,10 @@ class Solver:
 
     method: str = param("RK45", unit="-", check="any", doc="one of " + ", ".join(SOLVER_METHODS))
     max_step: float = param(0.5, unit="s", check="positive", doc="largest integration step")
-    rtol: float = param(1e-3, unit="1", check="positive", doc="relative tolerance")
-    atol: float = param(1e-6, unit="SI", check="positive", doc="absolute tolerance")
+    rtol: float = param(1e-3, unit="1", check="relative_tolerance",
+                        doc="relative tolerance (at least 100 float epsilons, as scipy takes it; below 1)")
+    atol: float = param(1e-6, unit="SI", check="tolerance",
+                        doc="absolute tolerance, in each state's unit (below 1: an error of 1 rad is no answer)")
     engine: str = param("auto", unit="-", check="any",
                         doc='"numpy", "jax" (RK45 compiled, the same steps) or "auto" (jax where installed)')
     max_steps: int = param(1_000_000, unit="1", check="positive",
@@ -162,7 +164,7 @@ class Sensors:
     The wind instrument's errors shift both the apparent and the true wind; all defaults are 0 (exact)."""
 
     rate: float = param(10.0, unit="Hz", check="positive", doc="update rate of the measurements")
-    seed: int = param(0, unit="-", check="nonnegative", doc="seed of the noise")
+    seed: int = param(0, unit="-", check="seed", doc="seed of the noise")
     heading_std: float = param(0.0, unit="rad", check="nonnegative", doc="heading noise, standard deviation")
     heading_bias: float = param(0.0, unit="rad", check="any", doc="heading bias")
     yaw_rate_std: float = param(0.0, unit="rad/s", check="nonnegative", doc="yaw rate noise, standard deviation")

@@ -72,6 +72,7 @@ import numpy as np
 from ..io import (
     MISSING,
     InputError,
+    as_real,
     from_table,
     load_scenario,
     read_toml,
@@ -87,6 +88,8 @@ from ..sim.scenarios import BACKENDS, batch_key, unbatchable
 __all__ = [
     "DEFAULT_DT",
     "DEFAULT_CHUNK_SIZE",
+    "MAX_AXIS_VALUES",
+    "MAX_CASES",
     "SUMMARY_COLUMNS",
     "SUMMARY_UNITS",
     "TRIES",
@@ -112,6 +115,11 @@ DEFAULT_CHUNK_SIZE = 1000
 SUMMARY_COLUMNS = ("final_speed", "mean_speed", "final_heading_error", "success")
 #: Their units ("1": dimensionless).
 SUMMARY_UNITS = {"final_speed": "m/s", "mean_speed": "m/s", "final_heading_error": "rad", "success": "1"}
+
+#: The most values of one axis (held in memory, and hashed into the digest) and the most cases of a sweep
+#: (a row of ``results.csv`` each, about 100 bytes).
+MAX_AXIS_VALUES = 10**6
+MAX_CASES = 10**9
 
 _SOURCES = {"values": ("values",), "start": ("start", "stop", "num"), "low": ("low", "high", "num", "seed")}
 
@@ -180,7 +188,7 @@ class _AxisTable:
     low: float | None = param(None, unit="SI", check="any", doc="low end of num uniform draws")
     high: float | None = param(None, unit="SI", check="any", doc="high end of num uniform draws")
     num: int | None = param(None, unit="1", check="positive", doc="number of values")
-    seed: int | None = param(None, unit="1", check="nonnegative", doc="seed of the uniform draws")
+    seed: int | None = param(None, unit="-", check="seed", doc="seed of the uniform draws")
 
 
 @dataclass(frozen=True)
@@ -206,15 +214,26 @@ def _axis(table: Any, file: str, path: str) -> Axis:
     for key in keys:
         if getattr(axis, key) is None:
             raise InputError(file, f"{path}.{key}", MISSING, f"a value, with {', '.join(keys)}")
+    size = len(axis.values) if isinstance(axis.values, list) else axis.num
+    if size is not None and size > MAX_AXIS_VALUES:
+        raise InputError(file, f"{path}.{'values' if name == 'values' else 'num'}", axis.values or axis.num,
+                         f"at most {MAX_AXIS_VALUES} values (an axis's values are held in memory)")
     if name == "values":
         if not isinstance(axis.values, list) or not axis.values:
             raise InputError(file, f"{path}.values", axis.values, "a non-empty array of the field's values")
-        values = axis.values
-    elif name == "start":
-        values = np.linspace(axis.start, axis.stop, axis.num).tolist()
+        return Axis(axis.field, tuple(axis.values))
+    first, last = ("start", "stop") if name == "start" else ("low", "high")
+    low, high = getattr(axis, first), getattr(axis, last)
+    if name == "low" and high < low:
+        raise InputError(file, f"{path}.high", high, f"a number >= low = {low!r}")
+    if not math.isfinite(high - low):
+        raise InputError(file, f"{path}.{last}", high,
+                         f"a number within a float's range of {first} = {low!r} ({last} - {first} finite)")
+    if name == "start":
+        values = np.linspace(low, high, axis.num)
     else:
-        values = np.random.default_rng(axis.seed).uniform(axis.low, axis.high, axis.num).tolist()
-    return Axis(axis.field, tuple(values))
+        values = np.random.default_rng(axis.seed).uniform(low, high, axis.num)
+    return Axis(axis.field, tuple(values.tolist()))
 
 
 def _replaced(table: dict, field: str, value: Any, file: str, path: str) -> dict:
@@ -259,16 +278,56 @@ def load_sweep(path: str | Path) -> Sweep:
     if not (path.parent / sweep.base).is_file():
         raise InputError(file, "base", sweep.base, f"the path of an existing scenario file, relative to "
                                                    f"{path.parent}")
-    base = tomllib.loads(scenario_to_toml(load_scenario(path.parent / sweep.base)))
+    base_scenario = load_scenario(path.parent / sweep.base)
+    base = tomllib.loads(scenario_to_toml(base_scenario))
     axes: list[Axis] = []
     for i, table in enumerate(tables):
         axis = _axis(table, file, f"axis[{i}]")
         if axis.field in {a.field for a in axes}:
             raise InputError(file, f"axis[{i}].field", axis.field, "a field no other axis sweeps")
-        for value in axis.values:  # each value alone on the base: the field's own check, unit and range
-            _scenario(base, (axis,), (value,), file, path.parent)
         axes.append(axis)
+    cases = math.prod(len(axis.values) for axis in axes)
+    if cases > MAX_CASES:
+        raise InputError(file, "axis", f"{' x '.join(str(len(a.values)) for a in axes)} = {cases} cases",
+                         f"at most {MAX_CASES} cases (results.csv holds a row of about 100 bytes per case)")
+    if not any(axis.field in _STEP_FIELDS for axis in axes):
+        problem = _step_problem(base_scenario, sweep.dt)
+        if problem:
+            raise InputError(file, "dt", sweep.dt, f"a step {problem}")
+    for axis in axes:
+        for value in _representatives(axis.values):  # alone on the base: the field's check, unit and range
+            scenario = _scenario(base, (axis,), (value,), file, path.parent)
+            problem = _step_problem(scenario, sweep.dt) if axis.field in _STEP_FIELDS else None
+            if problem:
+                raise InputError(file, axis.field, value,
+                                 f"a value with which the sweep's dt = {sweep.dt!r} s is a step {problem}")
     return Sweep(path=path, base=base, axes=tuple(axes), dt=sweep.dt)
+
+
+def _representatives(values: tuple) -> list:
+    """The values of an axis that stand for all of them in the checks: every value that is not a finite
+    number, and the smallest and largest of those that are (every check of a scenario field is an
+    interval in that field, the others held, so they pass for every number between if they pass)."""
+    finite = [as_real(v) is not None and math.isfinite(v) for v in values]
+    numbers = [v for v, number in zip(values, finite) if number]
+    others = [v for v, number in zip(values, finite) if not number]
+    return others + ([min(numbers), max(numbers)] if numbers else [])
+
+
+#: The fields that decide whether the sweep's step fits a run.
+_STEP_FIELDS = ("t_final", "solver.max_steps")
+
+
+def _step_problem(scenario, dt: float) -> str | None:
+    """What is wrong with the batched engine's step ``dt`` (s) for the run of ``scenario``, or None: a step
+    longer than the run, or more steps than the run's budget ``[solver] max_steps``."""
+    t_final, budget = scenario.t_final, scenario.solver.max_steps
+    if dt > t_final:
+        return f"<= t_final = {t_final!r} s"
+    if t_final / dt > budget:
+        return (f">= {t_final / budget:.3g} s: the run of t_final = {t_final:g} s would have more steps of "
+                f"dt than its budget of solver.max_steps = {budget}")
+    return None
 
 
 def case_values(sweep: Sweep, index: int) -> list:

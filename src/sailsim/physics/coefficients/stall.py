@@ -43,8 +43,9 @@ def _value(foil, name):
 
 
 def lift_slope(aspect_ratio):
-    """``a = 2 pi AR / (AR + 2)`` (1/rad)."""
-    return 2.0 * math.pi * aspect_ratio / (aspect_ratio + 2.0)
+    """``a = 2 pi AR / (AR + 2)`` (1/rad), computed as ``2 pi / (1 + 2 / AR)`` so that a huge ``AR`` (the
+    section's own slope ``2 pi``) does not overflow."""
+    return 2.0 * math.pi / (1.0 + 2.0 / aspect_ratio)
 
 
 def stall_angle(foil):
