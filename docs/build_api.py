@@ -18,8 +18,12 @@ from pathlib import Path
 
 
 def modules() -> list[str]:
-    """``sailsim`` and its top-level modules and packages (pdoc walks the packages itself)."""
+    """``sailsim`` and its top-level modules and packages (pdoc walks the packages itself).  The package's
+    names, imported on first use, are imported here, so that pdoc finds them in its namespace."""
     import sailsim
+
+    for name in sailsim.__all__:
+        getattr(sailsim, name)
 
     names = [m.name for m in pkgutil.iter_modules(sailsim.__path__, "sailsim.")]
     return ["sailsim"] + [name for name in names if name != "sailsim.__main__"]

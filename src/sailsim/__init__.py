@@ -32,9 +32,10 @@ _HOMES = {
 
 
 def __getattr__(name: str):
-    if name in _HOMES:
-        return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
-    raise AttributeError(f"module 'sailsim' has no attribute {name!r}")
+    if name not in _HOMES:
+        raise AttributeError(f"module 'sailsim' has no attribute {name!r}")
+    value = globals()[name] = getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+    return value
 
 
 def __dir__() -> list[str]:
