@@ -40,7 +40,8 @@ def test_polar_command_with_the_equilibrium_method(tmp_path, capsys):
     with (out / "polar.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 2 * 7 and {name for name in rows[0]} >= {"tws", "twa", "speed", "sailable"}
-    assert sorted(p.name for p in out.iterdir()) == [".sailsim-outputs", "polar.csv", "polar.png", "polar.pol"]
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [".sailsim-outputs", "polar.csv", "polar.png", "polar.pol"]
     assert "equilibrium, tws 6 m/s: best speed" in capsys.readouterr().out
     assert main(["polar", "--method", "equilibrium", "--model", "4dof", "--out", str(out)]) == 2
     assert "field '--model' = '4dof': expected '3dof' with --method equilibrium" in capsys.readouterr().err
