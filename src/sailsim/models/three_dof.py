@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..physics.frames import Vector, rot_z, stack, to_inertial
+from ..physics.frames import E3, Vector, rot_z, stack, to_inertial
 from ..physics.hull import coriolis
 from .base import Inputs, Kinematics, loads_on
 
@@ -26,7 +26,7 @@ def rhs(state, inputs: Inputs, boat, environment, wind, current, exact: bool = T
     acceleration = (loads.force + coriolis_force) / mass
     position_dot = to_inertial(kin.R, kin.v)
     return stack([position_dot.x, position_dot.y, kin.omega.z, acceleration.x, acceleration.y,
-                  loads.torque.z / hull.J33])
+                  loads.torque_about(E3) / hull.J33])
 
 
 THREE_DOF = ("3dof", STATE_NAMES, rhs, kinematics)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from .foils import FoilLoad, keel_load, rudder_load, sail_load
-from .frames import vector
+from .frames import dot, vector
 from .hull import resistance, rotational_damping
 
 __all__ = ["Loads", "component_loads"]
@@ -34,6 +34,12 @@ class Loads(NamedTuple):
     def torque(self):
         """Sum of the component torques about G ``tau_s + tau_r + tau_k + tau_d`` (N m, body frame)."""
         return self.sail.torque + self.rudder.torque + self.keel.torque + self.hull_torque
+
+    def torque_about(self, axis):
+        """The sum of the torques' components along the body ``axis`` (a unit Vector), N m: ``axis . torque``
+        without the other components (the 3-DOF model's yaw moment of (18))."""
+        return (self.sail.torque_about(axis) + self.rudder.torque_about(axis) + self.keel.torque_about(axis)
+                + dot(axis, self.hull_torque))
 
 
 def component_loads(boat, environment, v, omega, wind_body, current_body,

@@ -22,11 +22,22 @@ __all__ = [
 
 
 class FoilLoad(NamedTuple):
-    """What a foil kernel returns: force and torque about G (N, N m) and the apparent velocity (m/s)."""
+    """What a foil kernel returns: its force (N), the lever ``GG`` from G to its centre of effort (m) and
+    its apparent velocity (m/s); the torque about G is ``GG x F`` (eqs. 2, 5, 7)."""
 
     force: object
-    torque: object
+    lever: object
     apparent_velocity: object
+
+    @property
+    def torque(self):
+        """``GG x F`` (N m, body frame)."""
+        return cross(self.lever, self.force)
+
+    def torque_about(self, axis):
+        """The torque's component along the body ``axis`` (a unit :class:`~sailsim.physics.frames.Vector`),
+        ``axis . (GG x F) = (axis x GG) . F`` (N m): one component without the other two."""
+        return dot(cross(axis, self.lever), self.force)
 
 
 def angle_of_attack(apparent_velocity, normal):
@@ -129,7 +140,7 @@ def sail_load(sail, rho_air, v, omega, wind_body, delta_s, delta_s_dot, exact: b
     i_s, j_s, lever = sail_geometry(sail, delta_s)
     v_as = vector(v) - vector(wind_body) + cross(vector(omega), lever) - j_s * (sail.l * delta_s_dot)
     force = model_force(0.5 * rho_air * sail.area, sail, v_as, i_s, j_s, exact)
-    return FoilLoad(force, cross(lever, force), v_as)
+    return FoilLoad(force, lever, v_as)
 
 
 def rudder_load(
@@ -142,7 +153,7 @@ def rudder_load(
     i_r, j_r, lever = rudder_geometry(rudder, delta_r)
     v_ar = vector(v) - vector(current_body) + cross(vector(omega), lever) - j_r * (rudder.l * delta_r_dot)
     force = model_force(0.5 * rho_water * rudder.area, rudder, v_ar, i_r, j_r, exact)
-    return FoilLoad(force, cross(lever, force), v_ar)
+    return FoilLoad(force, lever, v_ar)
 
 
 def keel_load(keel, rho_water, v, omega, current_body, exact: bool = True) -> FoilLoad:
@@ -153,4 +164,4 @@ def keel_load(keel, rho_water, v, omega, current_body, exact: bool = True) -> Fo
     lever = E3 * -keel.h
     v_ak = vector(v) - vector(current_body) + cross(vector(omega), lever)
     force = model_force(0.5 * rho_water * keel.area, keel, v_ak, E1, E2, exact)
-    return FoilLoad(force, cross(lever, force), v_ak)
+    return FoilLoad(force, lever, v_ak)
