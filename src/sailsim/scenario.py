@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 from .params import Boat, Current, Environment, GustyWind, ScheduledWind, TidalCurrent, Wind, param
 
-__all__ = ["OpenLoop", "HeadingReference", "HeadingControl", "Replay", "Mission", "Solver", "Actuators", "Sensors", "Scenario",
+__all__ = ["OpenLoop", "HeadingReference", "HeadingControl", "Replay", "Mission", "Solver", "Actuators",
+           "Sensors", "Scenario",
            "MODELS", "FORCE_MODES", "SOLVER_METHODS", "WIND_MODELS", "CURRENT_MODELS", "CONTROL_MODES"]
 
 MODELS = ("3dof", "4dof", "6dof")
@@ -45,8 +46,10 @@ class HeadingReference:
     and a rate).  ``times`` strictly increasing, as many as ``headings`` (checked by :mod:`sailsim.io`).
     """
 
-    times: tuple[float, ...] = param(unit="s", check="nonnegative", doc="times the headings start", required=True)
-    headings: tuple[float, ...] = param(unit="rad", check="any", doc="reference headings psi_r, held from each time on", required=True)
+    times: tuple[float, ...] = param(unit="s", check="nonnegative",
+                                     doc="times the headings start", required=True)
+    headings: tuple[float, ...] = param(unit="rad", check="any",
+                                        doc="reference headings psi_r, held from each time on", required=True)
     rate: float = param(0.0, unit="rad/s", check="any", doc="ramp rate added to the steps from ramp_start on")
     ramp_start: float = param(0.0, unit="s", check="nonnegative", doc="time the ramp starts")
 
@@ -60,13 +63,18 @@ class HeadingControl:
     reference table must be absent)."""
 
     mode: str = param("heading", unit="-", check="any", doc='"heading"')
-    k1: float = param(4.0, unit="1/s", check="positive", doc="k1: omega_3d = -k1 sin(psi - psi_r) + psi_r_dot")
+    k1: float = param(4.0, unit="1/s", check="positive",
+                      doc="k1: omega_3d = -k1 sin(psi - psi_r) + psi_r_dot")
     k2: float = param(1.4, unit="1/s^2", check="positive", doc="k2: heading error gain of (22)")
     k3: float = param(2.5, unit="1/s", check="positive", doc="k3: yaw-rate error gain of (22)")
-    k4: float = param(0.2, unit="1/s", check="nonnegative", doc="k4: gain of the disturbance estimate (21); 0 turns it off")
-    sail: str | float = param("optimal", unit="rad", check="any", doc='"optimal" (section 4.2) or a fixed sail angle delta_s')
-    sampling: str | float = param("continuous", unit="Hz", check="positive", doc='"continuous" or a sample rate (zero-order hold)')
-    reference: HeadingReference | None = param(None, unit="-", doc="[control.reference] table (absent with a [mission])")
+    k4: float = param(0.2, unit="1/s", check="nonnegative",
+                      doc="k4: gain of the disturbance estimate (21); 0 turns it off")
+    sail: str | float = param("optimal", unit="rad", check="any",
+                              doc='"optimal" (section 4.2) or a fixed sail angle delta_s')
+    sampling: str | float = param("continuous", unit="Hz", check="positive",
+                                  doc='"continuous" or a sample rate (zero-order hold)')
+    reference: HeadingReference | None = param(None, unit="-",
+                                               doc="[control.reference] table (absent with a [mission])")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,12 +89,16 @@ class Replay:
 
     mode: str = param("replay", unit="-", check="any", doc='"replay"')
     period: float = param(0.1, unit="s", check="positive", doc="sample period of the received commands")
-    stale_after: float = param(5.0, unit="s", check="positive", doc="the fallback takes over after this long without a command")
-    times: tuple[float, ...] = param((), unit="s", check="nonnegative", doc="sample instant each command took effect")
+    stale_after: float = param(5.0, unit="s", check="positive",
+                               doc="the fallback takes over after this long without a command")
+    times: tuple[float, ...] = param((), unit="s", check="nonnegative",
+                                     doc="sample instant each command took effect")
     arrivals: tuple[float, ...] = param((), unit="s", check="nonnegative", doc="time each command arrived")
     kinds: tuple[str, ...] = param((), unit="-", check="any", doc='"heading" or "angles", per command')
-    values: tuple[tuple[float, float], ...] = param((), unit="rad", check="any", doc="[psi_ref, 0] or [delta_s, delta_r], per command")
-    fallback: OpenLoop | HeadingControl = param(OpenLoop(), unit="-", doc="[control.fallback]: the scenario's own controller")
+    values: tuple[tuple[float, float], ...] = param((), unit="rad", check="any",
+                                                    doc="[psi_ref, 0] or [delta_s, delta_r], per command")
+    fallback: OpenLoop | HeadingControl = param(OpenLoop(), unit="-",
+                                                doc="[control.fallback]: the scenario's own controller")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -103,16 +115,29 @@ class Mission:
     boat's best upwind VMG angle in its steady polar (50 deg, for 3 to 8 m/s of wind).
     """
 
-    waypoints: tuple[tuple[float, float], ...] = param(unit="m", check="any", doc="marks [north, west], sailed in order", required=True)
+    waypoints: tuple[tuple[float, float], ...] = param(unit="m", check="any",
+                                                       doc="marks [north, west], sailed in order",
+                                                       required=True)
     radius: float = param(5.0, unit="m", check="positive", doc="a mark is reached within this distance of G")
-    no_go: float = param(0.8726646259971648, unit="rad", check="acute", doc="half-angle of the no-go zone about the wind, the close-hauled angle")
-    run_no_go: float = param(0.0, unit="rad", check="acute_or_zero", doc="half-angle of the downwind no-go zone (0: none)")
-    corridor: float = param(25.0, unit="m", check="positive", doc="half-width of the tacking corridor about the wind's axis through the mark")
-    lookahead: float = param(0.0, unit="m", check="nonnegative", doc="line following: line-of-sight lookahead along the leg (0: head for the mark)")
-    station_keeping: bool = param(False, unit="-", check="any", doc="after the last mark, stay within radius of it (else hold the last heading)")
-    stall_speed: float = param(0.25, unit="m/s", check="positive", doc="in irons: speed through the water below this, heading in the no-go zone ...")
-    stall_time: float = param(5.0, unit="s", check="positive", doc="... for this long: bear away to a beam reach")
-    recover_speed: float = param(0.6, unit="m/s", check="positive", doc="the recovery ends at this speed, heading out of the no-go zone")
+    no_go: float = param(0.8726646259971648, unit="rad", check="acute",
+                         doc="half-angle of the no-go zone about the wind, the close-hauled angle")
+    run_no_go: float = param(0.0, unit="rad", check="acute_or_zero",
+                             doc="half-angle of the downwind no-go zone (0: none)")
+    corridor: float = param(25.0, unit="m", check="positive",
+                            doc="half-width of the tacking corridor about the wind's axis through the mark")
+    lookahead: float = param(0.0, unit="m", check="nonnegative",
+                             doc="line following: line-of-sight lookahead along the leg "
+                                 "(0: head for the mark)")
+    station_keeping: bool = param(False, unit="-", check="any",
+                                  doc="after the last mark, stay within radius of it "
+                                      "(else hold the last heading)")
+    stall_speed: float = param(0.25, unit="m/s", check="positive",
+                               doc="in irons: speed through the water below this, "
+                                   "heading in the no-go zone ...")
+    stall_time: float = param(5.0, unit="s", check="positive",
+                              doc="... for this long: bear away to a beam reach")
+    recover_speed: float = param(0.6, unit="m/s", check="positive",
+                                 doc="the recovery ends at this speed, heading out of the no-go zone")
     rate: float = param(2.0, unit="Hz", check="positive", doc="guidance sample rate")
 
 
@@ -129,7 +154,8 @@ class Solver:
     rtol: float = param(1e-3, unit="1", check="relative_tolerance",
                         doc="relative tolerance (at least 100 float epsilons, as scipy takes it; below 1)")
     atol: float = param(1e-6, unit="SI", check="tolerance",
-                        doc="absolute tolerance, in each state's unit (below 1: an error of 1 rad is no answer)")
+                        doc="absolute tolerance, in each state's unit "
+                            "(below 1: an error of 1 rad is no answer)")
     engine: str = param("auto", unit="-", check="any",
                         doc='"numpy", "jax" (RK45 compiled, the same steps) or "auto" (jax where installed)')
     max_steps: int = param(1_000_000, unit="1", check="positive",
@@ -150,9 +176,11 @@ class Actuators:
 
     kind: str = param("ideal", unit="-", check="any", doc='"ideal" or "servo"')
     sail_time_constant: float = param(0.5, unit="s", check="positive", doc="sail servo time constant")
-    sail_rate_max: float = param(math.radians(30.0), unit="rad/s", check="positive_or_inf", doc="sail servo rate limit")
+    sail_rate_max: float = param(math.radians(30.0), unit="rad/s", check="positive_or_inf",
+                                 doc="sail servo rate limit")
     rudder_time_constant: float = param(0.1, unit="s", check="positive", doc="rudder servo time constant")
-    rudder_rate_max: float = param(math.radians(60.0), unit="rad/s", check="positive_or_inf", doc="rudder servo rate limit")
+    rudder_rate_max: float = param(math.radians(60.0), unit="rad/s", check="positive_or_inf",
+                                   doc="rudder servo rate limit")
 
 
 @dataclass(frozen=True)
@@ -167,14 +195,18 @@ class Sensors:
     seed: int = param(0, unit="-", check="seed", doc="seed of the noise")
     heading_std: float = param(0.0, unit="rad", check="nonnegative", doc="heading noise, standard deviation")
     heading_bias: float = param(0.0, unit="rad", check="any", doc="heading bias")
-    yaw_rate_std: float = param(0.0, unit="rad/s", check="nonnegative", doc="yaw rate noise, standard deviation")
+    yaw_rate_std: float = param(0.0, unit="rad/s", check="nonnegative",
+                                doc="yaw rate noise, standard deviation")
     yaw_rate_bias: float = param(0.0, unit="rad/s", check="any", doc="yaw rate bias")
-    position_std: float = param(0.0, unit="m", check="nonnegative", doc="position noise per axis, standard deviation")
+    position_std: float = param(0.0, unit="m", check="nonnegative",
+                                doc="position noise per axis, standard deviation")
     speed_std: float = param(0.0, unit="m/s", check="nonnegative", doc="speed through the water, noise std")
     speed_bias: float = param(0.0, unit="m/s", check="any", doc="speed through the water, bias")
-    wind_angle_std: float = param(0.0, unit="rad", check="nonnegative", doc="wind angle noise, standard deviation")
+    wind_angle_std: float = param(0.0, unit="rad", check="nonnegative",
+                                  doc="wind angle noise, standard deviation")
     wind_angle_bias: float = param(0.0, unit="rad", check="any", doc="wind angle bias")
-    wind_speed_std: float = param(0.0, unit="m/s", check="nonnegative", doc="wind speed noise, standard deviation")
+    wind_speed_std: float = param(0.0, unit="m/s", check="nonnegative",
+                                  doc="wind speed noise, standard deviation")
     wind_speed_bias: float = param(0.0, unit="m/s", check="any", doc="wind speed bias")
 
 
@@ -186,17 +218,35 @@ class Scenario:
     model: str = param("3dof", unit="-", check="any", doc='"3dof", "4dof" or "6dof"')
     t_final: float = param(100.0, unit="s", check="positive", doc="simulated time")
     output_dt: float = param(0.5, unit="s", check="positive", doc="time between output rows")
-    forces: str = param("exact", unit="-", check="any", doc='"exact" foil force of (1) with (11), or "simplified" (12)-(13)')
-    environment: Environment = field(default_factory=Environment, metadata={"unit": "-", "check": "any", "doc": "[environment]", "required": False})
-    wind: Wind = field(default_factory=Wind, metadata={"unit": "-", "check": "any", "doc": "[wind]", "required": False})
-    current: Current = field(default_factory=Current, metadata={"unit": "-", "check": "any", "doc": "[current]", "required": False})
-    initial: dict[str, float] = field(default_factory=dict, metadata={"unit": "SI", "check": "any", "doc": "[initial] state by column name; missing ones are zero", "required": False})
-    control: OpenLoop | HeadingControl | Replay = field(default_factory=OpenLoop, metadata={"unit": "-", "check": "any", "doc": "[control]", "required": False})
-    mission: Mission | None = param(None, unit="-", doc="[mission]: waypoints for the guidance (absent: none)")
-    actuators: Actuators = field(default_factory=Actuators, metadata={"unit": "-", "check": "any", "doc": "[actuators]", "required": False})
-    solver: Solver = field(default_factory=Solver, metadata={"unit": "-", "check": "any", "doc": "[solver]", "required": False})
-    sensors: Sensors | None = param(None, unit="-", doc="[sensors]: measurement noise (absent: exact measurements)")
-    origin: tuple[float, float] | None = param(None, unit="deg", check="any", doc="[latitude, longitude] of the frame's origin, WGS 84 (sailsim serve)")
+    forces: str = param("exact", unit="-", check="any",
+                        doc='"exact" foil force of (1) with (11), or "simplified" (12)-(13)')
+    environment: Environment = field(default_factory=Environment,
+                                     metadata={"unit": "-", "check": "any", "doc": "[environment]",
+                                               "required": False})
+    wind: Wind = field(default_factory=Wind,
+                       metadata={"unit": "-", "check": "any", "doc": "[wind]", "required": False})
+    current: Current = field(default_factory=Current,
+                             metadata={"unit": "-", "check": "any", "doc": "[current]", "required": False})
+    initial: dict[str, float] = field(default_factory=dict,
+                                      metadata={"unit": "SI", "check": "any",
+                                                "doc": "[initial] state by column name; "
+                                                       "missing ones are zero",
+                                                "required": False})
+    control: OpenLoop | HeadingControl | Replay = field(default_factory=OpenLoop,
+                                                        metadata={"unit": "-", "check": "any",
+                                                                  "doc": "[control]", "required": False})
+    mission: Mission | None = param(None, unit="-",
+                                    doc="[mission]: waypoints for the guidance (absent: none)")
+    actuators: Actuators = field(default_factory=Actuators,
+                                 metadata={"unit": "-", "check": "any", "doc": "[actuators]",
+                                           "required": False})
+    solver: Solver = field(default_factory=Solver,
+                           metadata={"unit": "-", "check": "any", "doc": "[solver]", "required": False})
+    sensors: Sensors | None = param(None, unit="-",
+                                    doc="[sensors]: measurement noise (absent: exact measurements)")
+    origin: tuple[float, float] | None = param(None, unit="deg", check="any",
+                                               doc="[latitude, longitude] of the frame's origin, "
+                                                   "WGS 84 (sailsim serve)")
 
 
 #: ``[control] mode`` -> the dataclass its table is read into (its controller: ``sailsim.control.BUILDERS``).

@@ -29,7 +29,8 @@ from .interface import Command, HeadingCommand, is_continuous
 from .sail import optimal_sail_angle_at
 
 __all__ = ["Backstepping", "backstepping", "lyapunov", "rudder_allocation", "SPEED_FLOOR", "HeadingCommands",
-           "heading_commands", "heading_controller", "ContinuousHeadingController", "SampledHeadingController"]
+           "heading_commands", "heading_controller", "ContinuousHeadingController",
+           "SampledHeadingController"]
 
 #: Speed through the water (m/s) below which :func:`rudder_allocation` uses this value instead: the
 #: allocation then asks for ``|sat_1(.)| = 1`` (full rudder) for any ``|u| > J33^-1 lambda_r c1_r r_r 0.01``.
@@ -64,7 +65,8 @@ def backstepping(psi, omega_3, c_hat, psi_r, psi_r_dot, psi_r_ddot, k1, k2, k3, 
 def lyapunov(psi, omega_3, c_hat, c, psi_r, psi_r_dot, k1, k2, k4):
     """``V = 1 - cos(psi~) + (omega_3 - omega_3d)^2 / (2 k2) + (c - c_hat)^2 / (2 k2 k4)`` (section 4.1).
 
-    Along (19) with constant ``c``, (21) and (22): ``V_dot = -k1 sin^2(psi~) - (k3/k2) (omega_3 - omega_3d)^2``.
+    Along (19) with constant ``c``, (21) and (22):
+    ``V_dot = -k1 sin^2(psi~) - (k3/k2) (omega_3 - omega_3d)^2``.
     The paper prints the last weight as ``k2 / (2 k4)``; the cross terms ``(omega_3 - omega_3d)(c - c_hat)``
     of ``V_dot`` cancel only with ``1 / (2 k2 k4)``, used here.
     """
@@ -143,7 +145,8 @@ def _per_boat(target: HeadingCommand, observation) -> HeadingCommand:
     """``target`` with every field ``(N,)``, so that a held target keeps its shape between samples."""
     xp = namespace(observation.psi)
     zero = xp.zeros_like(observation.psi)
-    return HeadingCommand(*(xp.asarray(f) + zero for f in target[:3]), (xp.asarray(target.integrate) != 0) | (zero > 0))
+    return HeadingCommand(*(xp.asarray(f) + zero for f in target[:3]),
+                          (xp.asarray(target.integrate) != 0) | (zero > 0))
 
 
 class _Tracker:
@@ -163,7 +166,8 @@ class _Tracker:
         """``(reference state, target)`` before the first sample (the target: hold the current heading)."""
         reference = self.reference.init(observation)
         if is_continuous(self.reference) and reference[0].shape[-1]:
-            raise ValueError("the heading controller's reference must be sampled or have no continuous states")
+            raise ValueError("the heading controller's reference must be sampled or have no "
+                             "continuous states")
         return reference, _per_boat(HeadingCommand(observation.psi), observation)
 
     def _target(self, reference, target, t, observation) -> HeadingCommand:
@@ -181,7 +185,8 @@ class _Tracker:
 
     def _columns(self, reference, target, c_hat, saturated, t, observation) -> dict:
         xp = namespace(observation.psi)
-        columns = {"psi_ref": target.psi_ref, "c_hat": c_hat, "rudder_saturated": xp.astype(saturated, xp.float64)}
+        columns = {"psi_ref": target.psi_ref, "c_hat": c_hat,
+                   "rudder_saturated": xp.astype(saturated, xp.float64)}
         if hasattr(self.reference, "outputs"):
             columns.update(self.reference.outputs(reference, t, observation))
         return columns
@@ -262,14 +267,15 @@ class SampledHeadingController(_Tracker):
         due = state.count % max(self.every_reference, 1) == 0
         if not self.every_reference:
             due = due & (state.count == 0)  # a reference without a period samples at t = 0 only
-        reference, target = _select(xp, due, self._sample_reference(state.reference, state.target, t, observation),
+        reference, target = _select(xp, due,
+                                    self._sample_reference(state.reference, state.target, t, observation),
                                     (state.reference, state.target))
         target_now = self._target(reference, target, t, observation)
         c_hat = xp.where(target_now.integrate, state.c_hat + self.own_period * state.c_hat_dot, 0.0)
         out = heading_commands(self.gains, self.boat, self.environment, observation, target_now, c_hat)
         sampled = _Sampled(state.count + 1, reference, target, c_hat,
-                           xp.where(target_now.integrate, out.c_hat_dot, 0.0), Command(out.delta_s, out.delta_r),
-                           out.saturated)
+                           xp.where(target_now.integrate, out.c_hat_dot, 0.0),
+                           Command(out.delta_s, out.delta_r), out.saturated)
         held = state._replace(count=state.count + 1, reference=reference, target=target)
         new = _select(xp, state.count % self.every == 0, sampled, held)
         return new, new.command

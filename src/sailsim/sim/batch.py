@@ -20,16 +20,18 @@ state; the others go on.
 
 Memory: the engine keeps a few ``(N, m)`` arrays; the history ``(n_rows, N, n)`` is stored only when
 ``record_every`` asks for it.  On glibc it asks malloc to keep the memory of its temporaries between stages
-(:func:`sailsim.sim.heap.keep_freed_memory`).  Summaries (final state and controller outputs, means over a final window)
-are always there.  :func:`sailsim.sim.jax_backend.simulate_batch_jax` runs the same engine compiled with JAX.
+(:func:`sailsim.sim.heap.keep_freed_memory`).  Summaries (final state and controller outputs, means over a
+final window) are always there.  :func:`sailsim.sim.jax_backend.simulate_batch_jax` runs the same engine
+compiled with JAX.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -110,7 +112,8 @@ class BatchResult:
                          for x, velocity in ((self.wind, self.wind_at), (self.current, self.current_at)))
         angles = np.stack([self.delta_s[:, i], self.delta_r[:, i]], axis=1)
         columns = trajectory_columns(self.model, self.t, self.states[:, i, :], angles,
-                                     {name: values[:, i] for name, values in self.outputs.items()}, wind, current)
+                                     {name: values[:, i] for name, values in self.outputs.items()},
+                                     wind, current)
         ok = bool(self.success[i])
         message = "ok" if ok else f"the state became non-finite at t = {self.t_failed[i]:.6g} s"
         return Result(columns=columns, success=ok, message=message)
@@ -172,7 +175,8 @@ def broadcast_boat(boat: Boat, values: dict[str, Any]) -> Boat:
     """``boat`` with some fields per boat: ``values`` maps dotted names (``"sail.area"``,
     ``"hull.resistance_linear"``) to arrays ``(N,)`` (``(N, 3)`` for per-axis triples), in the field's unit.
 
-    >>> boat = broadcast_boat(DEFAULT_BOAT, {"sail.area": [0.4, 0.6], "hull.m": [15.0, 16.0]})  # doctest: +SKIP
+    >>> boat = broadcast_boat(DEFAULT_BOAT, {"sail.area": [0.4, 0.6],
+    ...                                      "hull.m": [15.0, 16.0]})  # doctest: +SKIP
     """
     sizes = set()
     arrays = {}
@@ -228,14 +232,16 @@ class _Engine(Loop):
         shape = np.shape(state0)
         if len(shape) != 2 or shape[1] not in ((n, n + 2) if self.servo else (n,)):
             raise ValueError(f"state0 must be (N, {n}) for the {self.model.name} model"
-                             f"{f' (or (N, {n + 2}) with the servo angles)' if self.servo else ''}, got shape {shape}")
+                             f"{f' (or (N, {n + 2}) with the servo angles)' if self.servo else ''}"
+                             f", got shape {shape}")
         if method not in METHODS:
             raise ValueError(f"method {method!r}: expected one of {', '.join(METHODS)}")
         self.count, self.dt, self.method = shape[0], dt, method
         self.n_steps = _multiple(t_final, dt, "t_final")
         period = self.controller.period
         self.every = _multiple(period, dt, "the controller's period") if period is not None else 0
-        self.every_sensor = _multiple(1.0 / sensors.rate, dt, "the sensors' period") if sensors is not None else 0
+        self.every_sensor = (_multiple(1.0 / sensors.rate, dt, "the sensors' period")
+                             if sensors is not None else 0)
         self.mean_columns = tuple(mean_columns)
         self.n_mean = _multiple(mean_window, dt, "mean_window") if self.mean_columns else 0
         if self.n_mean > self.n_steps:
@@ -260,7 +266,8 @@ class _Engine(Loop):
         """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""
         names, plant = self.model.state_names, y[:, :self.n]
         wanted = [c for c in self.mean_columns if c in DIAGNOSTICS]
-        extra = diagnostics(self.model, plant, flow_at(self.wind, t), flow_at(self.current, t), wanted) if wanted else {}
+        extra = (diagnostics(self.model, plant, flow_at(self.wind, t), flow_at(self.current, t), wanted)
+                 if wanted else {})
         extra["delta_s"], extra["delta_r"] = self.angles(t, y, hold)
         return tuple(plant[:, names.index(c)] if c in names else extra[c] for c in self.mean_columns)
 
@@ -268,7 +275,8 @@ class _Engine(Loop):
         """The :class:`BatchResult` from the loop's NumPy arrays: ``history`` ``(states (n_rows, N, n),
         angles (n_rows, N, 2), outputs name -> (n_rows, N))``, ``final`` ``(states, angles)``."""
         states, angles, outputs = history
-        means = {c: np.where(failed, math.nan, total / max(self.n_mean, 1)) for c, total in zip(self.mean_columns, sums)}
+        means = {c: np.where(failed, math.nan, total / max(self.n_mean, 1))
+                 for c, total in zip(self.mean_columns, sums)}
         return BatchResult(model=self.model, t=self.dt * (self.record_every or 1) * np.arange(self.n_rows),
                            states=states, delta_s=angles[:, :, 0], delta_r=angles[:, :, 1], final=final[0],
                            final_delta_s=final[1][:, 0], final_delta_r=final[1][:, 1], means=means,
@@ -278,8 +286,9 @@ class _Engine(Loop):
 
 def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.05, method: str = "rk4",
                    environment: Environment = Environment(), wind=(0.0, 0.0, 0.0), current=(0.0, 0.0, 0.0),
-                   delta_s=0.0, delta_r=0.0, controller=None, actuators=None, sensors=None, exact: bool = True,
-                   record_every: int | None = None, mean_window: float = 0.0, mean_columns=()) -> BatchResult:
+                   delta_s=0.0, delta_r=0.0, controller=None, actuators=None, sensors=None,
+                   exact: bool = True, record_every: int | None = None, mean_window: float = 0.0,
+                   mean_columns=()) -> BatchResult:
     """Integrate N boats from ``state0`` to ``t_final`` with fixed steps ``dt`` (s).
 
     - ``model``: ``"3dof"``, ``"4dof"``, ``"6dof"`` or a :class:`Model`; ``boat``: a :class:`Boat`

@@ -41,8 +41,8 @@ def event_message(code: int, t: float, y, loop) -> str:
     limits, names = loop.boat.limits, loop.model.state_names
     if code == 1:
         heel = math.degrees(abs(float(y[names.index("phi")])))
-        return (f"capsized at t = {t:.6g} s: heel {heel:.0f} deg, past the {math.degrees(limits.capsize_heel):.0f} "
-                "deg of [boat.limits] capsize_heel")
+        return (f"capsized at t = {t:.6g} s: heel {heel:.0f} deg, past the "
+                f"{math.degrees(limits.capsize_heel):.0f} deg of [boat.limits] capsize_heel")
     return (f"driven astern at t = {t:.6g} s: sternway {-float(y[3]):.3g} m/s, faster than the "
             f"{limits.sternway_max:g} m/s of [boat.limits] sternway_max (the model covers headway)")
 
@@ -150,7 +150,8 @@ class Loop:
         """The controller's command as ``(N,)`` angles (the namespace of ``y``, ``(N, m)``) within the
         actuators' travel (rad)."""
         if not isinstance(command, Command):
-            raise TypeError(f"controller {type(self.controller).__name__} commanded {type(command).__name__}: "
+            raise TypeError(f"controller {type(self.controller).__name__} "
+                            f"commanded {type(command).__name__}: "
                             "expected a sailsim.control.Command (a heading-level controller's HeadingCommand "
                             "is tracked by sailsim.control.heading_controller)")
         xp = namespace(y)
@@ -257,8 +258,8 @@ class Loop:
         return dict(self.controller.outputs(self._state(y, hold), t, observation))
 
     def row(self, t, y, hold: Hold):
-        """What a trajectory row records at ``t`` (s): plant states ``(N, n)``, actual angles ``(N, 2)`` and the
-        controller's outputs, a dict of ``(N,)`` (the controller's observation made once for both)."""
+        """What a trajectory row records at ``t`` (s): plant states ``(N, n)``, actual angles ``(N, 2)``
+        and the controller's outputs, a dict of ``(N,)`` (the controller's observation made once for both)."""
         xp = namespace(y)
         needed = (self.continuous and not self.servo) or hasattr(self.controller, "outputs")
         observation = self.observation(t, y, hold) if needed else None
