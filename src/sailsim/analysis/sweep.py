@@ -15,7 +15,9 @@ The cases are the product of the axes, case 0 first, the last axis varying faste
 base scenario, resolved (every default written, the boat inline), with its fields replaced and read back
 through :func:`sailsim.io.scenario_from_dict`, so a bad field or value is an :class:`sailsim.io.InputError`
 naming the sweep file, the field, the value and its unit.  Every value of every axis is checked when the
-sweep is loaded.
+sweep is loaded (its numbers by the smallest and the largest: each check of a field is an interval), and
+so is the step: ``dt`` no longer than ``t_final`` and at most ``[solver] max_steps`` steps of it in a run.
+An axis holds at most :data:`MAX_AXIS_VALUES` values, a sweep at most :data:`MAX_CASES` cases.
 
 Cases run in chunks of ``chunk_size`` consecutive cases; in a chunk, the cases of equal
 :func:`sailsim.sim.scenarios.batch_key` run as one batch of the fixed-step engine (RK4, step ``dt``,
@@ -263,7 +265,8 @@ def _scenario(base: dict, axes, values, file: str, base_dir: Path):
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """The sweep of a sweep file (module docstring), its base scenario loaded and every axis value checked.
+    """The sweep of a sweep file (module docstring), its base scenario loaded, every axis value and the step
+    ``dt`` checked.
 
     Errors in the sweep file (and in each axis value) raise :class:`InputError` naming the sweep file;
     errors in the base scenario name the base file.
