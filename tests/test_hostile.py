@@ -412,3 +412,16 @@ def test_a_sample_of_the_campaign_finds_no_defect(tmp_path, capsys):
         status = main([case.command, str(workdir / case.target), "--out", str(workdir / "out")])
         kind, line = campaign.classify(status, capsys.readouterr().err, case.command, workdir / "out")
         assert kind in campaign.CLASSES, (case.name, kind, line)
+
+
+def test_a_wind_shift_spread_beyond_a_half_turn_is_refused(tmp_path, capsys):
+    """``wind.shift_std = 1e308`` ran past any timeout (the gusty wind's direction in the 1e308 rad):
+    a standard deviation of direction beyond pi says nothing more than "from anywhere"."""
+    text = (ROOT / "examples" / "gusty_course.toml").read_text()
+    assert "shift_std = 0.2 " in text
+    text = text.replace("shift_std = 0.2 ", "shift_std = 1e308 ", 1)
+    path = tmp_path / "gusty.toml"
+    path.write_text(text)
+    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "field 'wind.shift_std' = 1e+308: expected an angle in [0, pi] (rad)" in err

@@ -39,6 +39,7 @@ CHECKS: dict[str, tuple[Any, str]] = {
     "positive": (lambda x: math.isfinite(x) and x > 0, "a finite number > 0"),
     "nonnegative": (lambda x: math.isfinite(x) and x >= 0, "a finite number >= 0"),
     "angle_limit": (lambda x: math.isfinite(x) and 0 < x <= math.pi, "an angle in (0, pi]"),
+    "angle_spread": (lambda x: math.isfinite(x) and 0 <= x <= math.pi, "an angle in [0, pi]"),
     "positive_or_inf": (lambda x: not math.isnan(x) and x > 0, "a number > 0 (inf allowed)"),
     "acute": (lambda x: math.isfinite(x) and 0 < x < math.pi / 2, "an angle in (0, pi/2)"),
     "acute_or_zero": (lambda x: math.isfinite(x) and 0 <= x < math.pi / 2, "an angle in [0, pi/2)"),
@@ -280,7 +281,8 @@ class GustyWind(Wind):
     )
     gust_time_constant: float = param(10.0, unit="s", check="positive", doc="correlation time of the gusts")
     shift_std: float = param(
-        math.radians(10.0), unit="rad", check="nonnegative", doc="standard deviation of the direction"
+        math.radians(10.0), unit="rad", check="angle_spread",
+        doc="standard deviation of the direction (at most pi: beyond, the wind comes from anywhere)"
     )
     shift_time_constant: float = param(60.0, unit="s", check="positive", doc="correlation time of the shifts")
     seed: int = param(0, unit="-", check="seed", doc="seed of the random gusts and shifts")
