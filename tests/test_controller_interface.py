@@ -105,15 +105,30 @@ class Broken(PDHeading):
         return state, Command(-0.8, xp.where(t >= 1.0, math.nan, 0.0) + 0.0 * observation.psi)
 
 
-def test_a_controller_that_commands_nan_gets_an_input_error_on_every_engine():
-    scenario = reach(t_final=3.0)
-    expected = "controller Broken: field 'command.delta_r' = nan: expected a finite number (rad), at t = 1 s"
-    for run in (lambda: simulate(scenario, controller=Broken(0.0)),
-                lambda: batched(simulate_batch, scenario, Broken(0.0), dt=0.05),
-                lambda: batched(jax_backend.simulate_batch_jax, scenario, Broken(0.0), dt=0.05)):
-        with pytest.raises(InputError) as info:
-            run()
-        assert str(info.value) == expected
+def test_a_controller_that_commands_nan_stops_its_run_on_every_engine_with_the_rows_before():
+    """One boat: the run stops at the sample, saying which angle and when, its rows kept; a batch: that
+    boat fails (frozen, as at a non-finite state) and a well-behaved boat beside it finishes."""
+    scenario = dataclasses.replace(reach(t_final=3.0), output_dt=0.25)
+    result = simulate(scenario, controller=Broken(0.0))
+    assert not result.success and result.event == "command"
+    assert result.message == ("controller Broken: field 'command.delta_r' = nan: expected a finite number "
+                              "(rad), at t = 1 s")
+    assert list(result["t"]) == [0.0, 0.25, 0.5, 0.75] and np.all(np.isfinite(result["delta_r"]))
+
+    class BrokenFirst(PDHeading):  # boat 0 commands nan from 1 s, boat 1 never
+        def step(self, state, t, observation):
+            xp = namespace(observation.psi)
+            first = xp.asarray([1.0, 0.0])
+            return state, Command(-0.8, xp.where((t >= 1.0) & (first > 0), math.nan, 0.0))
+
+    plant = [[scenario.initial.get(name, 0.0) for name in ("x", "y", "psi", "u", "v", "r")]] * 2
+    wind = wind_velocity(scenario.wind.speed, scenario.wind.direction)
+    for engine in (simulate_batch, jax_backend.simulate_batch_jax):
+        batch = engine("3dof", scenario.boat, plant, t_final=3.0, dt=0.05, controller=BrokenFirst(0.0),
+                       wind=wind, record_every=20)
+        assert list(batch.success) == [False, True] and batch.t_failed[0] == pytest.approx(1.0)
+        assert batch.trajectory(0).message == "the controller's command.delta_r was not finite at t = 1 s"
+        assert np.all(np.isfinite(batch.final)) and batch.final[1, 3] > 0.5
 
 
 def test_a_heading_level_controller_must_be_tracked():

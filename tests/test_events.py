@@ -6,13 +6,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.integrate
 
 from sailsim.cli import main
 from sailsim.io import scenario_from_dict, scenario_to_toml
-from sailsim.sim import simulate
+from sailsim.sim import simulate, watch
 from sailsim.sim.core import Loop
 
 
@@ -96,3 +99,71 @@ def test_event_codes_are_per_boat():
     y[2, 3] = -1.2  # sternway
     np.testing.assert_array_equal(loop.event(y), [0, 1, 2])
     assert dataclasses.replace(case.boat.limits).capsize_heel == pytest.approx(math.pi / 2)
+
+
+def test_a_start_at_exactly_the_capsize_limit_is_a_capsize():
+    """90 degrees of heel, the limit itself: the event at t = 0 (a start just short of it runs)."""
+    for engine in ("numpy", "jax"):
+        result = simulate(scenario(model="4dof", t_final=5.0, initial={"phi": math.pi / 2},
+                                   solver={"engine": engine}))
+        assert result.event == "capsized" and result.message.startswith("capsized at t = 0 s: heel 90 deg")
+    assert simulate(scenario(model="4dof", t_final=0.5, initial={"phi": 0.3})).success
+
+
+def test_h_rho_is_h_lambda_on_a_linear_problem():
+    """For y' = lambda y the stiffness estimate of sailsim.sim.watch is exactly h |lambda|, whatever the
+    step and the state (the two points are any two points of a linear map)."""
+    lam = -50.0
+    solver = scipy.integrate.RK45(lambda t, y: lam * y, 0.0, np.array([1.0, -2.0]), 1.0, first_step=0.01)
+    for _ in range(5):
+        solver.step()
+        assert watch.h_rho(solver.h_previous, solver.K, solver.y_old, solver.y) == pytest.approx(
+            solver.h_previous * abs(lam), rel=1e-9)
+
+
+LIGHT = {"t_final": 20.0, "wind": {"speed": 5.0}, "initial": {"psi": math.pi / 2, "u": 1.0},
+         "control": {"delta_s": -0.8, "delta_r": 0.025},
+         "boat": {"preset": "default", "hull": {"m": 0.01, "m11": 0.0112, "m22": 0.0173, "J33": 0.00163,
+                                                "J11": 0.00133}}}
+STEP = tomllib.loads((Path(__file__).parents[1] / "examples" / "step_response.toml").read_text())
+CHATTER = {**STEP, "t_final": 20.0, "control": {**STEP["control"], "k1": 1e6, "k2": 1e6, "k3": 1e6, "k4": 1e6}}
+CHATTER.pop("boat")
+
+
+@pytest.mark.parametrize("table, event, words", [
+    (LIGHT, "stiff", "the problem is stiff"),  # a 10 g boat: its fast modes hold RK45's steps
+    (CHATTER, "rough", "the error does not shrink with the step"),  # gains 1e6: the rudder chatters
+    ({**LIGHT, "boat": {"preset": "default", "hull": {"J33": 1e-9}}}, "budget", "at the pace of its last"),
+])
+def test_what_rk45_cannot_do_well_stops_soon_alike_on_both_engines(table, event, words):
+    """A run that would crawl for many minutes stops within a few thousand steps, at the same step on
+    both engines, saying why and what to do; the rows before are kept."""
+    numpy, jax = (simulate(scenario(**table, solver={"engine": engine})) for engine in ("numpy", "jax"))
+    assert numpy.event == jax.event == event and words in numpy.message
+    assert numpy.message == jax.message and len(numpy) == len(jax) >= 1
+    assert numpy.t[-1] < 20.0
+
+
+def test_the_remedies_the_stops_name_work():
+    """LSODA does the 10 g boat, a sampled controller the high gains."""
+    assert simulate(scenario(**LIGHT, solver={"method": "LSODA"})).success
+    sampled = {**CHATTER, "control": {**CHATTER["control"], "sampling": 10.0}}
+    assert simulate(scenario(**sampled)).success
+
+
+def test_dopri5s_rule_counts_a_streak_from_every_thousandth_step_and_spares_a_cheap_finish():
+    """``h rho`` past 3.25 at every step: the streak starts at accepted step 1000 and says stiff at its
+    15th step, unless the run's end is fewer than COSTLY steps more away than at max_step (then it starts
+    afresh); below the edge, nothing."""
+    def verdicts(hr, h, t_final):
+        counts, out = watch.start(), []
+        for k in range(1, 1100):
+            counts, verdict = watch.watch(counts, k * h, h, k, hr, t_final, 10**9, 0.5)
+            out.append(int(verdict))
+        return out
+
+    stiff = verdicts(3.9, 1e-3, 1e3)
+    assert stiff.index(watch.STIFF) == 1013 and set(stiff[:1013]) == {watch.OK}
+    assert set(verdicts(3.9, 1e-3, 5.0)) == {watch.OK}  # 3.9 s left: 3,900 steps, cheap
+    assert set(verdicts(3.9, 0.5, 1e6)) == {watch.OK}  # steps of max_step: stiffness costs nothing
+    assert set(verdicts(3.0, 1e-3, 1e3)) == {watch.OK}

@@ -71,16 +71,18 @@ def test_a_controller_that_does_not_trace_runs_on_numpy_under_auto(tmp_path):
         simulate(on("jax", scenario), controller=NumpyOnly())
 
 
-def test_a_nan_command_is_an_input_error_on_the_compiled_engine():
+def test_a_nan_command_stops_the_compiled_run_as_the_numpy_one():
     class Broken(NumpyOnly):
         def step(self, state, t, observation):
             xp = namespace(observation.psi)
             return state, Command(-0.8, xp.where(t >= 1.0, math.nan, 0.0) + 0.0 * observation.psi)
 
     scenario = dataclasses.replace(load_scenario(EXAMPLES / "beam_reach.toml"), t_final=3.0)
-    with pytest.raises(InputError, match=r"field 'command.delta_r' = nan: expected a finite number \(rad\), "
-                                         r"at t = 1 s"):
-        simulate(on("jax", scenario), controller=Broken())
+    jax, numpy = (simulate(on(engine, scenario), controller=Broken()) for engine in ("jax", "numpy"))
+    assert jax.scenario.solver.engine == "jax" and not jax.success and jax.event == "command"
+    assert jax.message == numpy.message == ("controller Broken: field 'command.delta_r' = nan: expected a "
+                                            "finite number (rad), at t = 1 s")
+    np.testing.assert_allclose(jax["x"], numpy["x"], rtol=0, atol=1e-9)
 
 
 def test_the_resolved_scenario_says_which_engine_ran(tmp_path, monkeypatch):

@@ -59,7 +59,8 @@ def run(args) -> int:
                result.to_csv(out / "trajectory.csv")]
     record(out, written)
     if interrupted:
-        print(f"sailsim: {args.scenario}: interrupted at t = {run.t:.6g} s; wrote the {len(result)} rows "
+        reached = result.t[-1] if len(result) else run.t  # the last row's time (a segment may be long)
+        print(f"sailsim: {args.scenario}: interrupted at t = {reached:.6g} s; wrote the {len(result)} rows "
               f"computed before to {out / 'trajectory.csv'}", file=sys.stderr)
         return 130
     if args.plot and len(result):

@@ -83,7 +83,7 @@ class Stepper:
                        environment=self.environment, wind=wind, current=self.current, delta_s=0.0,
                        delta_r=0.0, controller=controller, actuators=self.actuators,
                        sensors=self.sensors if sensors is None else sensors, exact=self.exact,
-                       record_every=None, mean_window=0.0, mean_columns=(), check=False)
+                       record_every=None, mean_window=0.0, mean_columns=())
 
     def begin(self, engine: _Engine, plant0):
         """``(y, hold)`` at ``t = 0`` from plant states ``(N, n)``: servo angles centred, sensors read

@@ -68,8 +68,10 @@ class BatchResult:
     - ``means``: column name -> ``(N,)``, each the mean over the final window (NaN for failed boats);
     - ``outputs``: the controller's extra columns, name -> ``(n_rows, N)`` (history) and
       ``final_outputs``: name -> ``(N,)`` at ``t_final``;
-    - ``success`` ``(N,)`` bool; ``t_failed`` ``(N,)``: time of the step that gave a non-finite state
-      (NaN for boats that succeeded);
+    - ``success`` ``(N,)`` bool; ``t_failed`` ``(N,)``: time of the step that gave a non-finite state, or
+      of the sample whose command was not finite (NaN for boats that succeeded); ``bad_command``
+      ``(N, 2)``: the time (s) of each angle's first non-finite command (NaN: none), the boat then failed
+      and frozen as at a non-finite state, the other boats going on;
     - ``wind``, ``current``: the inertial velocities used, ``(3,)`` or ``(N, 3)`` (m/s), or the functions
       of ``t`` given (:meth:`wind_at`, :meth:`current_at` evaluate either).
     """
@@ -87,6 +89,7 @@ class BatchResult:
     final_outputs: dict[str, np.ndarray]
     success: np.ndarray
     t_failed: np.ndarray
+    bad_command: np.ndarray
     wind: np.ndarray
     current: np.ndarray
 
@@ -116,7 +119,12 @@ class BatchResult:
                                      wind, current)
         ok = bool(self.success[i])
         message = "ok" if ok else f"the state became non-finite at t = {self.t_failed[i]:.6g} s"
-        return Result(columns=columns, success=ok, message=message)
+        commanded = not np.all(np.isnan(self.bad_command[i]))
+        if commanded:
+            angle = int(np.nanargmin(self.bad_command[i]))
+            message = (f"the controller's command.{('delta_s', 'delta_r')[angle]} was not finite at "
+                       f"t = {self.bad_command[i, angle]:.6g} s")
+        return Result(columns=columns, success=ok, message=message, event="command" if commanded else "")
 
 
 def _replace_fields(obj, values: dict[str, Any], prefix: str):
@@ -222,12 +230,12 @@ class _Engine(Loop):
     NumPy loop of :func:`simulate_batch` and the compiled loop of :mod:`sailsim.sim.jax_backend`."""
 
     def __init__(self, model, boat, state0, *, t_final, dt, method, environment, wind, current, delta_s,
-                 delta_r, controller, actuators, sensors, exact, record_every, mean_window, mean_columns,
-                 check=True):
+                 delta_r, controller, actuators, sensors, exact, record_every, mean_window, mean_columns):
         wind, current = (v if callable(v) else np.asarray(v, dtype=float) for v in (wind, current))
+        # a non-finite command fails its boat (flag_commands), not the run
         super().__init__(model, boat, environment, wind, current,
                          OpenLoop(delta_s, delta_r) if controller is None else controller,
-                         actuators=actuators, sensors=sensors, exact=exact, check=check)
+                         actuators=actuators, sensors=sensors, exact=exact, check=False)
         n = self.n
         shape = np.shape(state0)
         if len(shape) != 2 or shape[1] not in ((n, n + 2) if self.servo else (n,)):
@@ -254,6 +262,14 @@ class _Engine(Loop):
         angles0 = state0[:, self.n:self.n + 2] if self.servo and state0.shape[1] == self.n + 2 else None
         return self.start(state0[:, :self.n], angles0)
 
+    def flag_commands(self, bad_time, t, y, hold):
+        """``bad_time`` ``(N, 2)`` with the sample time ``t`` (s) set where a boat's command angle is first
+        not finite (NaN: none yet); such a boat's state goes non-finite at the next step and it fails."""
+        xp = namespace(y)
+        command = self.command(t, y, hold)
+        bad = xp.stack([~xp.isfinite(command.delta_s), ~xp.isfinite(command.delta_r)], axis=1)
+        return xp.where(bad & xp.isnan(bad_time), t, bad_time)
+
     def advance(self, y, hold, failed, t_failed, t_new):
         """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state."""
         xp = namespace(y)
@@ -271,17 +287,22 @@ class _Engine(Loop):
         extra["delta_s"], extra["delta_r"] = self.angles(t, y, hold)
         return tuple(plant[:, names.index(c)] if c in names else extra[c] for c in self.mean_columns)
 
-    def result(self, history, final, final_outputs, sums, failed, t_failed) -> BatchResult:
+    def result(self, history, final, final_outputs, sums, failed, t_failed, bad_time) -> BatchResult:
         """The :class:`BatchResult` from the loop's NumPy arrays: ``history`` ``(states (n_rows, N, n),
-        angles (n_rows, N, 2), outputs name -> (n_rows, N))``, ``final`` ``(states, angles)``."""
+        angles (n_rows, N, 2), outputs name -> (n_rows, N))``, ``final`` ``(states, angles)``, ``bad_time``
+        of :meth:`flag_commands`."""
         states, angles, outputs = history
+        commanded = ~np.all(np.isnan(bad_time), axis=1)
+        failed = failed | commanded
+        t_failed = np.where(commanded, np.nanmin(np.where(commanded[:, None], bad_time, 0.0), axis=1),
+                            t_failed)
         means = {c: np.where(failed, math.nan, total / max(self.n_mean, 1))
                  for c, total in zip(self.mean_columns, sums)}
         return BatchResult(model=self.model, t=self.dt * (self.record_every or 1) * np.arange(self.n_rows),
                            states=states, delta_s=angles[:, :, 0], delta_r=angles[:, :, 1], final=final[0],
                            final_delta_s=final[1][:, 0], final_delta_r=final[1][:, 1], means=means,
                            outputs=outputs, final_outputs=final_outputs, success=~failed, t_failed=t_failed,
-                           wind=self.wind, current=self.current)
+                           bad_command=bad_time, wind=self.wind, current=self.current)
 
 
 def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.05, method: str = "rk4",
@@ -320,6 +341,7 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
     failed, t_failed = np.zeros(count, dtype=bool), np.full(count, math.nan)
     with np.errstate(all="ignore"):
         y, hold = engine.begin(np.array(state0, dtype=float))
+        bad_time = engine.flag_commands(np.full((count, 2), math.nan), 0.0, y, hold)
         rows = [engine.row(0.0, y, hold)] if engine.n_rows else []
         sums = [np.zeros(count) for _ in engine.mean_columns]
         for step in range(1, n_steps + 1):
@@ -330,12 +352,13 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                     hold = engine.measure(t, y, hold, step // engine.every_sensor)
                 if engine.every and step % engine.every == 0:
                     y, hold = engine.sample(t, y, hold)
+                    bad_time = engine.flag_commands(bad_time, t, y, hold)
             if record_every and step % record_every == 0:
                 rows.append(engine.row(t, y, hold))
             if step > n_steps - engine.n_mean:
                 sums = [total + value for total, value in zip(sums, engine.summands(t, y, hold))]
         final = engine.row(t_final, y, hold)
-    return engine.result(stack_rows(rows, final), final[:2], final[2], sums, failed, t_failed)
+    return engine.result(stack_rows(rows, final), final[:2], final[2], sums, failed, t_failed, bad_time)
 
 
 def stack_rows(rows, final):

@@ -41,7 +41,7 @@ def event_message(code: int, t: float, y, loop) -> str:
     limits, names = loop.boat.limits, loop.model.state_names
     if code == 1:
         heel = math.degrees(abs(float(y[names.index("phi")])))
-        return (f"capsized at t = {t:.6g} s: heel {heel:.0f} deg, past the "
+        return (f"capsized at t = {t:.6g} s: heel {heel:.0f} deg, at or past the "
                 f"{math.degrees(limits.capsize_heel):.0f} deg of [boat.limits] capsize_heel")
     return (f"driven astern at t = {t:.6g} s: sternway {-float(y[3]):.3g} m/s, faster than the "
             f"{limits.sternway_max:g} m/s of [boat.limits] sternway_max (the model covers headway)")
@@ -239,13 +239,13 @@ class Loop:
 
     def event(self, y):
         """Per boat ``(N,)``, the physical end that ``y`` has reached: 0 none, else a code of :data:`EVENTS`
-        (capsized: ``|phi|`` past ``boat.limits.capsize_heel``; driven astern: surge below
+        (capsized: ``|phi|`` at or past ``boat.limits.capsize_heel``; driven astern: surge below
         ``-boat.limits.sternway_max``)."""
         xp = namespace(y)
         names, limits = self.model.state_names, self.boat.limits
         code = xp.where(y[:, 3] < -limits.sternway_max, 2, 0)
         if "phi" in names:
-            code = xp.where(xp.abs(y[:, names.index("phi")]) > limits.capsize_heel, 1, code)
+            code = xp.where(xp.abs(y[:, names.index("phi")]) >= limits.capsize_heel, 1, code)
         return code
 
     # ------------------------------------------------------------------------------------ recording

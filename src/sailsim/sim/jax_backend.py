@@ -106,12 +106,6 @@ def _compiled(static: tuple, skeleton):
                                                     engine.n_mean, engine.dt)
         record_every = engine.record_every or n_steps
 
-        def flag(bad_time, t, y, hold):
-            """The first sample time with a non-finite command, per boat and angle (NaN: none yet)."""
-            command = engine.command(t, y, hold)
-            bad = jnp.stack([~jnp.isfinite(command.delta_s), ~jnp.isfinite(command.delta_r)], axis=1)
-            return jnp.where(bad & jnp.isnan(bad_time), t, bad_time)
-
         def step(carry, k):
             y, hold, failed, t_failed, sums, bad_time = carry
             t = k * dt
@@ -123,7 +117,7 @@ def _compiled(static: tuple, skeleton):
             if every:
                 y, hold = lax.cond(live & (k % every == 0), lambda: engine.sample(t, y, hold),
                                    lambda: (y, hold))
-                bad_time = lax.cond(live & (k % every == 0), lambda: flag(bad_time, t, y, hold),
+                bad_time = lax.cond(live & (k % every == 0), lambda: engine.flag_commands(bad_time, t, y, hold),
                                     lambda: bad_time)
             if n_mean:
                 sums = lax.cond(k > n_steps - n_mean,
@@ -139,7 +133,7 @@ def _compiled(static: tuple, skeleton):
         count = engine.count
         carry = (y, hold, jnp.zeros(count, dtype=bool), jnp.full(count, math.nan),
                  tuple(jnp.zeros(count) for _ in engine.mean_columns),
-                 flag(jnp.full((count, 2), math.nan), 0.0, y, hold))
+                 engine.flag_commands(jnp.full((count, 2), math.nan), 0.0, y, hold))
         first = engine.row(0.0, y, hold)
         n_chunks = n_steps // record_every
         steps = jnp.arange(1, n_steps + 1)
@@ -160,25 +154,12 @@ def simulate_batch_jax(model, boat, state0, **options) -> BatchResult:
     controller type reuses the compiled code (a sweep's chunks of equal size compile once).
     """
     jax = _jax()
-    engine = _Engine(model, boat, state0, **{**simulate_batch.__kwdefaults__, **options}, check=False)
+    engine = _Engine(model, boat, state0, **{**simulate_batch.__kwdefaults__, **options})
     leaves: list = []
     skeleton = _split(tuple(getattr(engine, name) for name in _DATA), leaves)
     static = tuple((name, value) for name, value in vars(engine).items() if name not in _DATA)
     run = _compiled(static, skeleton)
     history, final, sums, failed, t_failed, bad_time = jax.tree_util.tree_map(
         np.asarray, run(leaves, jax.numpy.asarray(state0, dtype=jax.numpy.float64)))
-    _raise_bad_command(engine, bad_time)
     history = history if engine.n_rows else stack_rows([], final)
-    return engine.result(history, final[:2], final[2], list(sums), failed, t_failed)
-
-
-def _raise_bad_command(engine, bad_time) -> None:
-    """The NumPy engine's :class:`sailsim.io.InputError` for the first non-finite command, if any."""
-    if np.all(np.isnan(bad_time)):
-        return
-    from ..control.interface import Command, check_command
-
-    boat, angle = np.unravel_index(np.nanargmin(bad_time), bad_time.shape)
-    values = [0.0, 0.0]
-    values[angle] = math.nan
-    check_command(Command(*values), engine.controller, bad_time[boat, angle])
+    return engine.result(history, final[:2], final[2], list(sums), failed, t_failed, bad_time)

@@ -23,12 +23,14 @@ import math
 import numpy as np
 import scipy.integrate
 
+from . import watch
 from .jax_backend import _build, _jax, _split
 
-__all__ = ["RUNNING", "DONE", "TOO_SMALL", "NON_FINITE", "BUDGET", "BAD_COMMAND", "EVENT", "CompiledSegments"]
+__all__ = ["RUNNING", "DONE", "TOO_SMALL", "NON_FINITE", "BUDGET", "BAD_COMMAND", "EVENT", "WATCHED",
+           "CompiledSegments"]
 
-#: Segment outcomes.
-RUNNING, DONE, TOO_SMALL, NON_FINITE, BUDGET, BAD_COMMAND, EVENT = range(7)
+#: Segment outcomes (``WATCHED``: a verdict of :func:`sailsim.sim.watch.watch`).
+RUNNING, DONE, TOO_SMALL, NON_FINITE, BUDGET, BAD_COMMAND, EVENT, WATCHED = range(8)
 
 _RK45 = scipy.integrate.RK45
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # scipy's step-size control (scipy.integrate._ivp.rk)
@@ -78,26 +80,31 @@ class CompiledSegments:
         self.names = list(loop.outputs(0.0, y, hold))  # the controller's columns, in their order
         self.hold = jax.tree_util.tree_map(jax.numpy.asarray, hold)
 
-    def __call__(self, y, segments, times, solver):
+    def __call__(self, y, segments, times, solver, watched):
         """Integrate ``segments`` from ``y`` ``(1, m)``, each ``(t0, t1, horizon, measure, sample, k)``: at
         ``t0`` the sensors' update ``k`` (if ``measure``) and the controller's sample (if ``sample``), then
         RK45 to ``t1`` (none if ``t1 = t0``), the rows at the output ``times`` up to ``horizon`` recorded.
-        Returns ``(y, t, status, rows, count, bad, steps, event)``: the state and time reached, the outcome
-        (``DONE`` when every segment was), the rows (as :meth:`Loop.row`, stacked), how many were recorded,
-        for ``BAD_COMMAND`` which angle was not finite, the steps tried, and :meth:`Loop.event` at the end."""
+        ``solver``: ``(rtol, atol, max_step, steps left, t_final, max_steps, steps so far)``; ``watched``:
+        the counts of :func:`sailsim.sim.watch.watch` so far.  Returns ``(y, t, status, rows, count, bad,
+        steps, event, watched, verdict, h, hr)``: the state and time reached, the outcome (``DONE`` when
+        every segment was), the rows (as :meth:`Loop.row`, stacked), how many were recorded, for
+        ``BAD_COMMAND`` which angle was not finite, the steps tried, :meth:`Loop.event` at the end, the
+        watched counts, their verdict and the last accepted step ``h`` (s) and its ``h rho``."""
         columns = np.zeros((6, _bucket(len(segments))))
         columns[:, :len(segments)] = np.array(segments, dtype=float).T
         out = np.full(_bucket(len(times)), np.inf)
         out[:len(times)] = times
-        rtol, atol, max_step, budget = solver
+        rtol, atol, max_step, budget, t_final, max_steps, tries = solver
         result = self.function(self.params, self.hold, np.asarray(y, dtype=float), *columns[:3],
                                columns[3] > 0, columns[4] > 0, columns[5].astype(np.int64), len(segments),
-                               out, len(times), float(rtol), float(atol), float(max_step), int(budget))
-        y, self.hold, t, status, rows, count, bad, steps, code = result
+                               out, len(times), float(rtol), float(atol), float(max_step), int(budget),
+                               float(t_final), float(max_steps), float(tries), np.asarray(watched, dtype=float))
+        y, self.hold, t, status, rows, count, bad, steps, code, watched, verdict, h, hr = result
         plant, angles, outputs = rows
         rows = (np.asarray(plant), np.asarray(angles),
                 {name: np.asarray(outputs[name]) for name in self.names})
-        return np.asarray(y), float(t), int(status), rows, int(count), np.asarray(bad), int(steps), int(code)
+        return (np.asarray(y), float(t), int(status), rows, int(count), np.asarray(bad), int(steps), int(code),
+                np.asarray(watched), int(verdict), float(h), float(hr))
 
 
 @functools.lru_cache(maxsize=32)
@@ -113,7 +120,7 @@ def _compiled(static: tuple, skeleton, layout):
     from .core import Loop
 
     def run(params, hold, y0, starts, ends, horizons, measures, samples, ks, n_seg, out_times, n_out, rtol,
-            atol, max_step, budget):
+            atol, max_step, budget, t_final, max_steps, tries, watched):
         loop = object.__new__(Loop)
         loop.__dict__.update(static)
         loop.__dict__.update(zip(_DATA, _build(skeleton, iter(_unpack(jnp, params, layout)))))
@@ -127,7 +134,7 @@ def _compiled(static: tuple, skeleton, layout):
                 return jax.tree_util.tree_map(lambda buffer, v: buffer.at[j].set(v[0]), rows, row), j + 1
             return lax.while_loop(lambda c: (c[1] < n_out) & (out_times[c[1]] <= limit), one, (rows, j))
 
-        def segment(i, hold, y, rows, j, steps):
+        def segment(i, hold, y, rows, j, steps, watched):
             """Segment ``i``: its sample, its rows, RK45 from ``starts[i]`` to ``ends[i]``."""
             t0, t1, horizon = starts[i], ends[i], horizons[i]
             hold = lax.cond(measures[i], lambda: loop.measure(t0, y, hold, ks[i]), lambda: hold)
@@ -140,7 +147,7 @@ def _compiled(static: tuple, skeleton, layout):
                 return loop.derivative(t, state[None, :], hold)[0]
 
             def attempt(c):
-                t, y, f, h_abs, rejected, j, rows, status, steps = c
+                t, y, f, h_abs, rejected, j, rows, status, steps, watched, _, last_h, last_hr = c
                 # scipy's smallest step, floored: at t = 0 it is subnormal, and XLA flushes subnormals to 0
                 min_step = jnp.maximum(10.0 * jnp.abs(jnp.nextafter(t, jnp.inf) - t), 1e-300)
                 h_abs = jnp.where(rejected, h_abs, jnp.clip(h_abs, min_step, max_step))
@@ -168,35 +175,45 @@ def _compiled(static: tuple, skeleton, layout):
                                    lambda: (rows, j))
                 finite = jnp.all(jnp.isfinite(y_new))
                 ended = loop.event(y_new[None, :])[0] > 0
+                hr = watch.h_rho(h, K, y, y_new, jnp)
+                counts, verdict = watch.watch(watched, t_new, h, tries + steps + 1, hr, t_final, max_steps,
+                                              max_step, jnp)
+                verdict = jnp.where(accepted & finite & ~ended, verdict, watch.OK)
                 status = jnp.where(accepted,
                                    jnp.where(finite,
-                                             jnp.where(ended, EVENT, jnp.where(t_new >= t1, DONE, RUNNING)),
+                                             jnp.where(ended, EVENT,
+                                                       jnp.where(verdict != watch.OK, WATCHED,
+                                                                 jnp.where(t_new >= t1, DONE, RUNNING))),
                                              NON_FINITE),
                                    jnp.where(shrunk < min_step, TOO_SMALL, RUNNING))
                 status = jnp.where((status == RUNNING) & (steps + 1 >= budget), BUDGET, status)
                 return (jnp.where(accepted, t_new, t), jnp.where(accepted, y_new, y),
                         jnp.where(accepted, f_new, f), jnp.where(accepted, grown, shrunk), ~accepted, j, rows,
-                        status, steps + 1)
+                        status, steps + 1, jnp.where(accepted & finite & ~ended, counts, watched), verdict,
+                        jnp.where(accepted, h, last_h), jnp.where(accepted, hr, last_hr))
 
             state = y[0]
             status = jnp.where(bad.any(), BAD_COMMAND, jnp.where(t0 >= t1, DONE, RUNNING))
-            carry = (t0, state, fun(t0, state), jnp.minimum(max_step, t1 - t0), False, j, rows, status, steps)
-            t, state, _, _, _, j, rows, status, steps = lax.while_loop(lambda c: c[7] == RUNNING,
-                                                                       attempt, carry)
-            return hold, state[None, :], t, status, rows, j, bad, steps
+            carry = (t0, state, fun(t0, state), jnp.minimum(max_step, t1 - t0), False, j, rows, status, steps,
+                     watched, watch.OK, 0.0, 0.0)
+            t, state, _, _, _, j, rows, status, steps, watched, verdict, h, hr = lax.while_loop(
+                lambda c: c[7] == RUNNING, attempt, carry)
+            return hold, state[None, :], t, status, rows, j, bad, steps, watched, verdict, h, hr
 
         template = loop.row(starts[0], y0, hold)
         rows = jax.tree_util.tree_map(lambda v: jnp.zeros((out_times.shape[0],) + v.shape[1:], v.dtype),
                                       template)
 
         def next_segment(c):
-            i, hold, y, t, status, rows, j, bad, steps = c
-            hold, y, t, status, rows, j, bad, steps = segment(i, hold, y, rows, j, steps)
-            return i + 1, hold, y, t, status, rows, j, bad, steps
+            i, hold, y, t, status, rows, j, bad, steps, watched, _, _, _ = c
+            hold, y, t, status, rows, j, bad, steps, watched, verdict, h, hr = segment(i, hold, y, rows, j,
+                                                                                       steps, watched)
+            return i + 1, hold, y, t, status, rows, j, bad, steps, watched, verdict, h, hr
 
-        carry = (0, hold, y0, starts[0], DONE, rows, 0, jnp.zeros(2, dtype=bool), 0)
-        _, hold, y, t, status, rows, j, bad, steps = lax.while_loop(lambda c: (c[0] < n_seg) & (c[4] == DONE),
-                                                                    next_segment, carry)
-        return y, hold, t, status, rows, j, bad, steps, loop.event(y)[0]
+        carry = (0, hold, y0, starts[0], DONE, rows, 0, jnp.zeros(2, dtype=bool), 0, watched, watch.OK, 0.0,
+                 0.0)
+        _, hold, y, t, status, rows, j, bad, steps, watched, verdict, h, hr = lax.while_loop(
+            lambda c: (c[0] < n_seg) & (c[4] == DONE), next_segment, carry)
+        return y, hold, t, status, rows, j, bad, steps, loop.event(y)[0], watched, verdict, h, hr
 
     return _jax().jit(run)

@@ -25,7 +25,7 @@ from ..io import InputError, as_scenario
 from ..models import get_model
 from ..presets import complete_six_dof
 from ..scenario import SOLVER_METHODS
-from . import jax_single
+from . import jax_single, watch
 from .core import EVENTS, Loop, event_message
 from .result import Result, trajectory_columns
 
@@ -87,6 +87,7 @@ class Run:
         self.rows: list = []  # blocks of rows: (t (k,), states (k, n), angles (k, 2), outputs name -> (k,))
         self.success, self.message, self.event = True, "ok", ""
         self.steps, self.started = 0, time.monotonic()
+        self.watched = watch.start()  # RK45's steps watched across segments (sailsim.sim.watch)
         self.requested_engine = scenario.solver.engine
         self.compiled = self._compile(scenario.solver.engine)
         engine = "numpy" if self.compiled is None else "jax"  # the resolved scenario says which engine ran
@@ -140,11 +141,13 @@ class Run:
                 break
             t = t_end
         times = self.times[self.next_out:np.searchsorted(self.times, segments[-1][2], side="right")]
-        solver = (scenario.solver.rtol, scenario.solver.atol, scenario.solver.max_step,
-                  max(scenario.solver.max_steps - self.steps, 1))
+        settings = scenario.solver
+        solver = (settings.rtol, settings.atol, settings.max_step, max(settings.max_steps - self.steps, 1),
+                  scenario.t_final, settings.max_steps, self.steps)
         self.compiled.hold = self.hold
         try:
-            y, t, status, rows, count, bad, steps, code = self.compiled(self.y, segments, times, solver)
+            y, t, status, rows, count, bad, steps, code, watched, verdict, h, hr = self.compiled(
+                self.y, segments, times, solver, self.watched)
         except Exception as error:  # a controller that does not trace (NumPy-only code): the NumPy path
             if self.requested_engine == "jax" or not _is_tracing_error(error):
                 raise
@@ -153,6 +156,8 @@ class Run:
                                                 solver=dataclasses.replace(scenario.solver, engine="numpy"))
             return
         self.hold = self.compiled.hold
+        if status == jax_single.BAD_COMMAND:  # the rows at its sample instant hold the bad command: dropped
+            count = int(np.searchsorted(times[:count], t - 1e-12, side="right"))
         if count:
             plant, angles, outputs = rows
             self.rows.append((times[:count], plant[:count], angles[:count],
@@ -169,16 +174,30 @@ class Run:
             self.steps += steps
             self.success, self.event, self.message = (False, EVENTS[code],
                                                       event_message(code, t, y[0], self.loop))
+        elif status == jax_single.WATCHED:
+            self.steps += steps
+            self.success, self.event = False, watch.EVENTS[verdict]
+            self.message = watch.message(verdict, watched, t, self.steps, h, hr, scenario.t_final,
+                                         settings.max_steps)
         elif status == jax_single.BUDGET:
             self.steps = scenario.solver.max_steps
             self._check(t, y[0])  # says which budget
         else:
             self.t, self.y, self.sampled_at, self.steps = t, y, sampled_at, self.steps + steps
+        self.watched = watched
 
 
     def advance(self, t_stop: float) -> bool:
         """Integrate up to ``t_stop`` (s, at most ``t_final``), sampling and recording on the way; returns
-        ``success`` (False once the solver failed or the state became non-finite: the run stops there)."""
+        ``success`` (False once the solver failed, the state became non-finite, an event or a budget ended
+        the run, or the controller commanded a non-finite angle: the run stops there, its rows kept)."""
+        try:
+            return self._advance(t_stop)
+        except InputError as error:  # raised while running: a controller's command not finite (check_command)
+            self.success, self.event, self.message = False, "command", str(error)
+            return False
+
+    def _advance(self, t_stop: float) -> bool:
         scenario, loop = self.scenario, self.loop
         t_stop = min(t_stop, scenario.t_final)
         code = int(loop.event(np.asarray(self.y))[0])
@@ -193,7 +212,8 @@ class Run:
             if self.compiled is not None:
                 return self.success
         scenario = self.scenario
-        solver_class = _SOLVERS[scenario.solver.method]
+        method = scenario.solver.method
+        solver_class = _SOLVERS[method]
         while self.success:
             key = round(self.t, 12)
             due = self.t > 0.0 and self.sampled_at != self.t
@@ -224,8 +244,11 @@ class Run:
                                   rtol=scenario.solver.rtol, atol=scenario.solver.atol,
                                   first_step=min(scenario.solver.max_step, t_end - self.t))
             while solver.status == "running":
+                evaluations = solver.nfev
                 step_message = solver.step()
-                self.steps += 1
+                # the steps tried, rejected ones too (as the compiled engine counts): RK45 evaluates 6 a try
+                tried = (solver.nfev - evaluations) // 6 if method == "RK45" else 1
+                self.steps += tried
                 if solver.status == "failed":
                     self.success, self.message = False, (f"solver failed at t = {solver.t:.6g} s: "
                                                          f"{step_message}")
@@ -240,31 +263,43 @@ class Run:
                             self.times[self.next_out] <= min(solver.t + 1e-12, horizon):
                         self._record(self.times[self.next_out], dense(self.times[self.next_out]))
                         self.next_out += 1
-                if not self._check(solver.t, solver.y):
+                if not self._check(solver.t, solver.y, solver):
                     break
             if self.success:
                 self.t, self.y = t_end, solver.y[None, :]
         return self.success
 
-    def _check(self, t: float, state) -> bool:
-        """After a step to ``t`` (s) reaching ``state`` ``(m,)``: False (the run ends, saying why) at a
-        physical event or once a budget is spent."""
-        solver = self.scenario.solver
+    def _check(self, t: float, state, solver=None) -> bool:
+        """After a step to ``t`` (s) reaching ``state`` ``(m,)`` (by the scipy ``solver``, if given): False
+        (the run ends, saying why) at a physical event, at a verdict of :func:`sailsim.sim.watch.watch` on
+        an RK45 step, or once a budget is spent."""
+        settings = self.scenario.solver
         code = int(self.loop.event(np.asarray(state)[None, :])[0])
         if code:
             self.success, self.event, self.message = (False, EVENTS[code],
                                                       event_message(code, t, state, self.loop))
             return False
+        if isinstance(solver, scipy.integrate.RK45):
+            h = solver.h_previous
+            hr = float(watch.h_rho(h, solver.K, solver.y_old, solver.y))
+            counts, verdict = watch.watch(self.watched, t, h, self.steps, hr, self.scenario.t_final,
+                                          settings.max_steps, settings.max_step)
+            self.watched = counts
+            if verdict:
+                self.success, self.event = False, watch.EVENTS[int(verdict)]
+                self.message = watch.message(int(verdict), counts, t, self.steps, h, hr, self.scenario.t_final,
+                                             settings.max_steps)
+                return False
         wall = time.monotonic() - self.started
-        if self.steps < solver.max_steps and wall <= solver.max_wall_time:
+        if self.steps < settings.max_steps and wall <= settings.max_wall_time:
             return True
-        spent = (f"the step budget [solver] max_steps = {solver.max_steps} is spent"
-                 if self.steps >= solver.max_steps
-                 else f"the wall-clock budget [solver] max_wall_time = {solver.max_wall_time:g} s is spent")
+        spent = (f"the step budget [solver] max_steps = {settings.max_steps} is spent"
+                 if self.steps >= settings.max_steps
+                 else f"the wall-clock budget [solver] max_wall_time = {settings.max_wall_time:g} s is spent")
         self.success, self.event = False, "budget"
         self.message = (f"stopped at t = {t:.6g} s after {self.steps} steps: {spent}; the problem may be "
                         f'stiff (try [solver] method = "LSODA" or "BDF") or the steps too small '
-                        f"(max_step = {solver.max_step:g} s)")
+                        f"(max_step = {settings.max_step:g} s)")
         return False
 
     def result(self) -> Result:
