@@ -535,7 +535,8 @@ def _initial_from_table(table: Any, model: str, actuators: str, file: str) -> di
 
 def _check_budget(scenario: Scenario, file: str) -> None:
     """That no count of the run exceeds its step budget ``[solver] max_steps``: its steps of at most
-    ``max_step``, its output rows, its sample instants (the controller's, a replay's, the sensors', the guidance's: each
+    ``max_step``, its output rows, its sample instants (the controller's, a replay's, the sensors', the
+    guidance's: each
     starts a step), the points of a gusty wind's grid and the periods of a tide (more than the run has steps
     are more than it resolves).  Past its budget a run stops: such a run, certain to stop, is refused."""
     t_final, budget, control = scenario.t_final, scenario.solver.max_steps, scenario.control

@@ -117,7 +117,8 @@ def _compiled(static: tuple, skeleton):
             if every:
                 y, hold = lax.cond(live & (k % every == 0), lambda: engine.sample(t, y, hold),
                                    lambda: (y, hold))
-                bad_time = lax.cond(live & (k % every == 0), lambda: engine.flag_commands(bad_time, t, y, hold),
+                bad_time = lax.cond(live & (k % every == 0),
+                                    lambda: engine.flag_commands(bad_time, t, y, hold),
                                     lambda: bad_time)
             if n_mean:
                 sums = lax.cond(k > n_steps - n_mean,

@@ -98,12 +98,14 @@ class CompiledSegments:
         result = self.function(self.params, self.hold, np.asarray(y, dtype=float), *columns[:3],
                                columns[3] > 0, columns[4] > 0, columns[5].astype(np.int64), len(segments),
                                out, len(times), float(rtol), float(atol), float(max_step), int(budget),
-                               float(t_final), float(max_steps), float(tries), np.asarray(watched, dtype=float))
+                               float(t_final), float(max_steps), float(tries),
+                               np.asarray(watched, dtype=float))
         y, self.hold, t, status, rows, count, bad, steps, code, watched, verdict, h, hr = result
         plant, angles, outputs = rows
         rows = (np.asarray(plant), np.asarray(angles),
                 {name: np.asarray(outputs[name]) for name in self.names})
-        return (np.asarray(y), float(t), int(status), rows, int(count), np.asarray(bad), int(steps), int(code),
+        return (np.asarray(y), float(t), int(status), rows, int(count), np.asarray(bad), int(steps),
+                int(code),
                 np.asarray(watched), int(verdict), float(h), float(hr))
 
 

@@ -287,8 +287,8 @@ class Run:
             self.watched = counts
             if verdict:
                 self.success, self.event = False, watch.EVENTS[int(verdict)]
-                self.message = watch.message(int(verdict), counts, t, self.steps, h, hr, self.scenario.t_final,
-                                             settings.max_steps)
+                self.message = watch.message(int(verdict), counts, t, self.steps, h, hr,
+                                             self.scenario.t_final, settings.max_steps)
                 return False
         wall = time.monotonic() - self.started
         if self.steps < settings.max_steps and wall <= settings.max_wall_time:

@@ -108,7 +108,8 @@ def message(verdict: int, counts, t: float, tries: int, h: float, hr: float, t_f
                 f"not smooth at this scale (a controller switching at every step, as saturated high gains "
                 f"chatter); sample the controller ([control] sampling = RATE) or lower its gains")
     pace = (t - window_t) / tried
-    return (f"stopped at t = {t:.6g} s after {tries} steps: at the pace of its last {tried:.0f}, {pace:.3g} s "
-            f"a step, the {t_final - t:.6g} s left need {(t_final - t) / pace if pace > 0 else np.inf:.3g} "
-            f"steps, more than are left of the step budget [solver] max_steps = {max_steps}; the problem may "
+    needed = (t_final - t) / pace if pace > 0 else np.inf
+    return (f"stopped at t = {t:.6g} s after {tries} steps: at the pace of its last {tried:.0f}, "
+            f"{pace:.3g} s a step, the {t_final - t:.6g} s left need {needed:.3g} steps, more than are left of "
+            f"the step budget [solver] max_steps = {max_steps}; the problem may "
             f'be stiff (try [solver] method = "LSODA" or "BDF") or the steps too small')
