@@ -110,6 +110,6 @@ def message(verdict: int, counts, t: float, tries: int, h: float, hr: float, t_f
     pace = (t - window_t) / tried
     needed = (t_final - t) / pace if pace > 0 else np.inf
     return (f"stopped at t = {t:.6g} s after {tries} steps: at the pace of its last {tried:.0f}, "
-            f"{pace:.3g} s a step, the {t_final - t:.6g} s left need {needed:.3g} steps, more than are left of "
-            f"the step budget [solver] max_steps = {max_steps}; the problem may "
+            f"{pace:.3g} s a step, the {t_final - t:.6g} s left need {needed:.3g} steps, more than are left "
+            f"of the step budget [solver] max_steps = {max_steps}; the problem may "
             f'be stiff (try [solver] method = "LSODA" or "BDF") or the steps too small')
