@@ -425,3 +425,18 @@ def test_a_wind_shift_spread_beyond_a_half_turn_is_refused(tmp_path, capsys):
     assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "field 'wind.shift_std' = 1e+308: expected an angle in [0, pi] (rad)" in err
+
+
+def test_gravity_beyond_any_planets_is_refused_and_jupiters_runs(tmp_path, capsys):
+    """``environment.g = 1e6`` (the 6-DOF heave then rings at kHz: minutes of steps, not stiff) is refused;
+    Jupiter's 24.8 m/s^2 runs, the highest surface gravity of the solar system."""
+    text = (ROOT / "examples" / "beam_reach.toml").read_text().replace("t_final = 100.0", "t_final = 2.0")
+    text = text.replace('model = "3dof"', 'model = "6dof"')
+    assert 'model = "6dof"' in text and "t_final = 2.0" in text
+    for g, status in ((1e6, 2), (24.8, 0)):
+        path = tmp_path / f"g{g:g}.toml"
+        path.write_text(text + f"\n[environment]\ng = {g!r}\n")
+        assert main(["simulate", str(path), "--out", str(tmp_path / f"out{g:g}")]) == status
+    err = capsys.readouterr().err.strip()
+    assert err == (f"sailsim: error: {tmp_path / 'g1e+06.toml'}: field 'environment.g' = 1000000.0: "
+                   "expected a number in (0, 100] (m/s^2)")

@@ -47,6 +47,8 @@ CHECKS: dict[str, tuple[Any, str]] = {
     # scipy raises a relative tolerance below 100 epsilons to that; 1 or more: errors as large as the state
     "relative_tolerance": (lambda x: 100 * 2.0**-52 <= x < 1, "a number in [2.22e-14, 1)"),
     "tolerance": (lambda x: 0 < x < 1, "a number in (0, 1)"),
+    # no body of the solar system pulls harder at its surface or cloud tops than Jupiter, 24.8 m/s^2
+    "gravity": (lambda x: math.isfinite(x) and 0 < x <= 100, "a number in (0, 100]"),
 }
 
 
@@ -244,7 +246,7 @@ class Environment:
 
     rho_air: float = param(1.225, unit="kg/m^3", check="positive", doc="air density")
     rho_water: float = param(1025.0, unit="kg/m^3", check="positive", doc="water density")
-    g: float = param(9.81, unit="m/s^2", check="positive", doc="gravity")
+    g: float = param(9.81, unit="m/s^2", check="gravity", doc="gravity")
 
 
 @dataclass(frozen=True)
