@@ -39,7 +39,9 @@ class Result:
     success: bool = True
     message: str = "ok"
     scenario: object = field(default=None, compare=False, repr=False)
-    event: str = ""  # why a run ended early at a physical end: "capsized", "driven astern"; "budget"; or ""
+    # why a run ended early: a physical end, "capsized" or "driven astern"; "budget"; "stiff" or "rough"
+    # (sailsim.sim.watch); "command" (a controller's non-finite command); "" (finished, or a solver failure)
+    event: str = ""
 
     @property
     def t(self) -> np.ndarray:
