@@ -159,7 +159,7 @@ def test_dopri5s_rule_counts_a_streak_from_every_thousandth_step_and_spares_a_ch
     def verdicts(hr, h, t_final):
         counts, out = watch.start(), []
         for k in range(1, 1100):
-            counts, verdict = watch.watch(counts, k * h, h, k, hr, t_final, 10**9, 0.5)
+            counts, verdict = watch.watch(counts, k * h, h, k, hr, (t_final, 10**9, 0.5, 1e-3))
             out.append(int(verdict))
         return out
 

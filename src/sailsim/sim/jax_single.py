@@ -178,8 +178,8 @@ def _compiled(static: tuple, skeleton, layout):
                 finite = jnp.all(jnp.isfinite(y_new))
                 ended = loop.event(y_new[None, :])[0] > 0
                 hr = watch.h_rho(h, K, y, y_new, jnp)
-                counts, verdict = watch.watch(watched, t_new, h, tries + steps + 1, hr, t_final, max_steps,
-                                              max_step, jnp)
+                counts, verdict = watch.watch(watched, t_new, h, tries + steps + 1, hr,
+                                              (t_final, max_steps, max_step, rtol), jnp)
                 verdict = jnp.where(accepted & finite & ~ended, verdict, watch.OK)
                 status = jnp.where(accepted,
                                    jnp.where(finite,

@@ -282,8 +282,9 @@ class Run:
         if isinstance(solver, scipy.integrate.RK45):
             h = solver.h_previous
             hr = float(watch.h_rho(h, solver.K, solver.y_old, solver.y))
-            counts, verdict = watch.watch(self.watched, t, h, self.steps, hr, self.scenario.t_final,
-                                          settings.max_steps, settings.max_step)
+            counts, verdict = watch.watch(self.watched, t, h, self.steps, hr,
+                                          (self.scenario.t_final, settings.max_steps, settings.max_step,
+                                           settings.rtol))
             self.watched = counts
             if verdict:
                 self.success, self.event = False, watch.EVENTS[int(verdict)]

@@ -15,12 +15,16 @@ traced), on a :data:`FIELDS` vector carried through the run, and stop with :func
   size than at ``[solver] max_step`` (tens of seconds on the NumPy engine); a stiff run with fewer to go
   (the default boat's yaw and sway modes hold 0.4 s steps so, near a max_step of 0.5 s) finishes, its
   streak counted afresh.
-- **rough** (:data:`ROUGH`): more rejected tries than accepted over :data:`WINDOW` tries.  For a smooth
-  right-hand side the local error scales as ``h^5``, so the step tried after a rejection (``0.9
-  err^(-1/5)`` of the last, Hairer, Norsett and Wanner section II.4) passes and rejections stay below
-  acceptances; more says that the error does not shrink with the step: the right-hand side is not smooth
-  at the step's scale (a controller switching at every step, as saturated high gains chatter) and RK45
-  grinds on at a few tries per switch.
+- **rough** (:data:`ROUGH`): over :data:`WINDOW` tries, either more rejected than accepted, or most
+  accepted steps far finer than smooth dynamics need.  For a smooth right-hand side the local error
+  scales as ``h^5``, so the step tried after a rejection (``0.9 err^(-1/5)`` of the last, Hairer, Norsett
+  and Wanner section II.4) passes and rejections stay below acceptances.  And a smooth mode ``lambda``
+  alone holds the step where the pair's error estimate, ``ERROR_CONSTANT (h lambda)^5`` of the state
+  (its series, computed from the tableau), reaches ``rtol``: ``h |lambda| = (rtol / ERROR_CONSTANT)^(1/5)``
+  (about 1 at the default rtol, as the examples' steps show); steps a hundred times finer than that and
+  than ``max_step`` are held by what the Jacobian does not see.  Either way the right-hand side is not
+  smooth at the step's scale (a controller switching at every step, as saturated high gains chatter, or a
+  forcing far faster than the boat) and RK45 grinds on at a few steps per switch.
 - **pace** (:data:`PACE`): at the pace of the last :data:`WINDOW` tries (simulated seconds a try), the rest
   of the run needs more tries than the step budget ``[solver] max_steps`` has left: certain to stop at the
   budget, the run stops now rather than after hours.
@@ -32,12 +36,12 @@ import numpy as np
 import scipy.integrate
 
 __all__ = ["FIELDS", "OK", "STIFF", "ROUGH", "PACE", "EVENTS", "EDGE", "STREAK", "RELIEF", "EVERY", "WINDOW",
-           "COSTLY", "start", "h_rho", "watch", "message"]
+           "COSTLY", "FINER", "ERROR_CONSTANT", "start", "h_rho", "smooth_h_lambda", "watch", "message"]
 
 #: The watched counts, in the carried vector's order: accepted steps, DOPRI5's streak past the edge and
-#: steps below it in a row, then the tries and accepted steps at the start of the present window, and the
-#: time (s) at its start.
-FIELDS = ("accepted", "streak", "relief", "window_tries", "window_accepted", "window_t")
+#: steps below it in a row, then the tries and accepted steps at the start of the present window, the
+#: time (s) at its start, and the window's accepted steps :data:`FINER` than smooth dynamics need.
+FIELDS = ("accepted", "streak", "relief", "window_tries", "window_accepted", "window_t", "window_fine")
 #: Verdicts, and the event each ends a run with.
 OK, STIFF, ROUGH, PACE = range(4)
 EVENTS = {STIFF: "stiff", ROUGH: "rough", PACE: "budget"}
@@ -48,8 +52,31 @@ EDGE, STREAK, RELIEF, EVERY = 3.25, 15, 6, 1000
 WINDOW = 1000
 #: Steps to go more at the last step's size than at max_step, from which stiffness stops a run.
 COSTLY = 10 * WINDOW
+#: How many times finer than both ``max_step`` and a smooth mode's step a step is "fine".
+FINER = 100.0
 
 _LAST_STAGE = np.asarray(scipy.integrate.RK45.A)[-1]  # the sixth stage's row of the tableau (its node is 1)
+
+
+def _error_constant(z: float = 1e-2) -> float:
+    """``|E K| / z^5`` of the pair on ``y' = lambda y`` at ``z = h lambda`` small: its error estimate's
+    leading coefficient (about 8.05e-4)."""
+    tableau = scipy.integrate.RK45
+    K = np.zeros(7)
+    K[0] = z
+    for s in range(1, 6):
+        K[s] = z * (1.0 + tableau.A[s, :s] @ K[:s])
+    K[6] = z * (1.0 + tableau.B @ K[:6])
+    return abs(float(tableau.E @ K)) / z**5
+
+
+#: The Dormand-Prince pair's error estimate is about ``ERROR_CONSTANT (h lambda)^5`` of the state.
+ERROR_CONSTANT = _error_constant()
+
+
+def smooth_h_lambda(rtol):
+    """``h |lambda|`` at which a smooth mode's estimated local error reaches ``rtol``."""
+    return (rtol / ERROR_CONSTANT) ** 0.2
 
 
 def start() -> np.ndarray:
@@ -66,11 +93,12 @@ def h_rho(h, K, y_old, y_new, xp=np):
     return xp.where(distance > 0.0, h * spread / xp.where(distance > 0.0, distance, 1.0), 0.0)
 
 
-def watch(counts, t, h, tries, hr, t_final, max_steps, max_step, xp=np):
+def watch(counts, t, h, tries, hr, run, xp=np):
     """After an accepted step of ``h`` to ``t`` (s), the run's ``tries`` so far, its ``h rho = hr``, for a
-    run to ``t_final`` (s) with the budget ``max_steps`` and steps of at most ``max_step`` (s): the counts
-    carried on and the verdict (:data:`OK` or why the run stops; the counts then as measured)."""
-    accepted, streak, relief, window_tries, window_accepted, window_t = (counts[i] for i in range(6))
+    ``run`` of ``(t_final (s), max_steps, max_step (s), rtol)``: the counts carried on and the verdict
+    (:data:`OK` or why the run stops; the counts then as measured)."""
+    t_final, max_steps, max_step, rtol = run
+    accepted, streak, relief, window_tries, window_accepted, window_t, fine = (counts[i] for i in range(7))
     accepted = accepted + 1
     tested = (accepted % EVERY == 0) | (streak > 0)
     past = tested & (hr > EDGE)
@@ -79,16 +107,19 @@ def watch(counts, t, h, tries, hr, t_final, max_steps, max_step, xp=np):
     stiff = (streak >= STREAK) & ((t_final - t) * (1.0 / h - 1.0 / max_step) > COSTLY)
     reset = (relief >= RELIEF) | ((streak >= STREAK) & ~stiff)  # relieved, or stiff but cheap to finish
     streak, relief = xp.where(reset, 0, streak), xp.where(reset, 0, relief)
+    fine = fine + ((FINER * hr < smooth_h_lambda(rtol)) & (FINER * h < max_step))
     tried = tries - window_tries
     full = tried >= WINDOW
+    rough = (2 * (accepted - window_accepted) < tried) | (2 * fine > accepted - window_accepted)
     pace = (t - window_t) / xp.where(full, tried, 1.0)  # s a try
     needed = xp.where(pace > 0.0, (t_final - t) / xp.where(pace > 0.0, pace, 1.0), xp.inf)
     verdict = xp.where(stiff, STIFF,
-                       xp.where(full & (2 * (accepted - window_accepted) < tried), ROUGH,
+                       xp.where(full & rough, ROUGH,
                                 xp.where(full & (tries + needed > max_steps), PACE, OK)))
     renew = full & (verdict == OK)
     counts = xp.stack([accepted, streak, relief, xp.where(renew, tries, window_tries),
-                       xp.where(renew, accepted, window_accepted), xp.where(renew, t, window_t)])
+                       xp.where(renew, accepted, window_accepted), xp.where(renew, t, window_t),
+                       xp.where(renew, 0, fine)])
     return counts, verdict
 
 
@@ -96,17 +127,20 @@ def message(verdict: int, counts, t: float, tries: int, h: float, hr: float, t_f
             max_steps: int) -> str:
     """The one line of a run stopped by ``verdict`` at ``t`` (s) after ``tries``, its last step ``h`` (s) and
     ``h rho = hr``, from the ``counts`` :func:`watch` returned with it."""
-    accepted, _, _, window_tries, window_accepted, window_t = (float(c) for c in counts)
-    tried = tries - window_tries
+    accepted, _, _, window_tries, window_accepted, window_t, fine = (float(c) for c in counts)
+    tried, taken = tries - window_tries, accepted - window_accepted
     if verdict == STIFF:
         return (f"stopped at t = {t:.6g} s: the problem is stiff (the RK45 steps, {h:.3g} s at the end, are "
                 f"held by their stability, h|lambda| = {hr:.3g}, on {STREAK} steps: Hairer's DOPRI5 test); "
                 f'use [solver] method = "LSODA", "BDF" or "Radau"')
     if verdict == ROUGH:
-        return (f"stopped at t = {t:.6g} s: RK45 rejected {tried - (accepted - window_accepted):.0f} of its "
-                f"last {tried:.0f} steps, so the error does not shrink with the step: the right-hand side is "
-                f"not smooth at this scale (a controller switching at every step, as saturated high gains "
-                f"chatter); sample the controller ([control] sampling = RATE) or lower its gains")
+        cause = (f"RK45 rejected {tried - taken:.0f} of its last {tried:.0f} steps, so the error does not "
+                 f"shrink with the step" if 2 * taken < tried else
+                 f"{fine:.0f} of its last {taken:.0f} steps were over {FINER:g} times finer than smooth "
+                 f"dynamics need (h|lambda| = {hr:.2g} at the end)")
+        return (f"stopped at t = {t:.6g} s: {cause}: the right-hand side is not smooth at this scale (a "
+                f"controller switching at every step, as saturated high gains chatter, or a forcing far "
+                f"faster than the boat); sample the controller ([control] sampling = RATE) or lower its gains")
     pace = (t - window_t) / tried
     needed = (t_final - t) / pace if pace > 0 else np.inf
     return (f"stopped at t = {t:.6g} s after {tries} steps: at the pace of its last {tried:.0f}, "
