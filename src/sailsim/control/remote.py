@@ -20,9 +20,10 @@ held as they are, within the actuators' travel.
 
 Who steers (state ``mode``, trajectory column ``remote``): 0 the fallback, 1 a heading target, 2 angles
 (:data:`MODES`).  Only the controller that steers is sampled and has its continuous states integrated;
-the other is frozen.  One boat (N = 1, the scipy path): the controller evaluates only the one that
-steers, a Python branch on the state's mode (not traceable by JAX), which halves the cost of a
-real-time run.
+the other is frozen.  One boat (N = 1, the scipy path or the compiled one).  Every choice on the state
+(who steers, whether a part is due, which schedule entries are due) is a ``where`` on the array namespace,
+so that JAX traces the controller (:mod:`sailsim.sim.jax_single`); where the value is known now (NumPy
+arrays), only the branch chosen is evaluated (:func:`_when`): the same numbers at half the cost.
 """
 
 from __future__ import annotations
@@ -30,9 +31,11 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from ..physics.frames import namespace
 from ..scenario import HeadingControl
-from .heading import _common_period, heading_controller
+from .heading import _common_period, _select, heading_controller
 from .interface import Command, HeadingCommand, is_continuous
 
 __all__ = [
@@ -91,6 +94,15 @@ def _take(held: Message, new: Message) -> Message:
     """``new`` where it is a message (``kind > 0``), else ``held``."""
     xp = namespace(held.psi_ref)
     return Message(*(xp.where(new.kind > 0, n, h) for n, h in zip(new, held)))
+
+
+def _when(xp, condition, chosen, otherwise):
+    """``chosen()`` where the scalar ``condition`` holds, else ``otherwise()`` (nested tuples of arrays of
+    the same structure): a condition known now (a Python or NumPy bool) evaluates only the one it picks; a
+    traced one (JAX) evaluates both and selects leaf by leaf (:func:`sailsim.control.heading._select`)."""
+    if isinstance(condition, (bool, np.bool_)):
+        return chosen() if condition else otherwise()
+    return _select(xp, condition, chosen(), otherwise())
 
 
 # ----------------------------------------------------------------------------------- heading targets
@@ -162,8 +174,9 @@ class Override:
 
     def step(self, state, t, observation):
         count, target, inner, held = state
-        if count % self.every == 0:
-            inner, held = self.reference.step(inner, t, observation)
+        xp = namespace(observation.psi)
+        inner, held = _when(xp, count % self.every == 0, lambda: self.reference.step(inner, t, observation),
+                            lambda: (inner, held))
         return (count + 1, target, inner, held), _override(target, held)
 
     def outputs(self, state, t, observation) -> dict:
@@ -206,8 +219,8 @@ def overridable(reference, command_period: float):
 class Remote(NamedTuple):
     """The remote controller's state (a continuous-time one's ``z`` part): ``count`` of samples so far,
     ``mode`` that steers ``(N,)``, the ``active`` command and the ``pending`` one (received, taken at the
-    next sample), how many schedule entries are ``consumed``, the fallback's and the tracker's states (``z``
-    parts) and held commands."""
+    next sample), how many schedule entries are ``consumed`` (an integer scalar), the fallback's and the
+    tracker's states (``z`` parts) and held commands."""
 
     count: int
     mode: Any
@@ -246,9 +259,12 @@ class _Part:
         return state if self.continuous else (_no_states(observation), state)
 
     def sample(self, count, x, z, command, t, observation):
-        """``(x, z, command)`` after its sample at ``t`` (as they were when it is not due)."""
-        if not (count == 0 if self.every is None else count % self.every == 0):
-            return x, z, command
+        """``(x, z, command)`` after its sample at ``t`` if its ``count``-th is due, else as they were."""
+        xp = namespace(observation.psi)
+        due = count == 0 if self.every is None else count % self.every == 0
+        return _when(xp, due, lambda: self._sampled(x, z, command, t, observation), lambda: (x, z, command))
+
+    def _sampled(self, x, z, command, t, observation):
         if self.continuous:
             if hasattr(self.controller, "step"):
                 (x, z), _ = self.controller.step((x, z), t, observation)
@@ -288,7 +304,10 @@ class RemoteController:
         for part in (fallback, tracker):
             if part is not None and part.period is not None:
                 period = _common_period(period, float(part.period))
-        self.period, self.stale_after, self.schedule = period, float(stale_after), tuple(schedule)
+        self.period, self.stale_after, schedule = period, float(stale_after), tuple(schedule)
+        # the schedule as arrays (K,): the entries' times (s) and their messages (None: no schedule)
+        self.times = np.array([float(time) for time, _ in schedule])
+        self.entries = Message(*map(np.concatenate, zip(*(m for _, m in schedule)))) if schedule else None
         self.fallback, self.tracker = _Part(fallback, period), _Part(tracker, period)
         self.split = 0  # where the fallback's continuous states end in x: set by init (a shape)
 
@@ -299,12 +318,30 @@ class RemoteController:
         """The state with ``command`` pending: taken at the next sample (a later one replaces it)."""
         return state._replace(pending=_take(state.pending, command))
 
-    def _steers(self, mode) -> _Part | None:
-        """The part that steers in ``mode`` (None: held angles)."""
-        mode = int(mode[0])
-        if mode == FALLBACK or (mode == HEADING and self.tracker.controller is None):
-            return self.fallback
-        return self.tracker if mode == HEADING else None
+    def _steering(self, mode):
+        """Whether the fallback steers in ``mode`` ``(1,)``, and whether the tracker does (scalar bools;
+        neither: held angles)."""
+        code = mode[0]
+        if self.tracker.controller is None:  # the fallback's reference takes the heading targets
+            return (code == FALLBACK) | (code == HEADING), False
+        return code == FALLBACK, code == HEADING
+
+    def _steered(self, xp, mode, fallback, tracker, angles):
+        """What the thunk ``fallback``, ``tracker`` or ``angles`` gives, for the part that steers in
+        ``mode`` (:func:`_when`)."""
+        by_fallback, by_tracker = self._steering(mode)
+        return _when(xp, by_fallback, fallback, lambda: _when(xp, by_tracker, tracker, angles))
+
+    def _scheduled(self, active: Message, consumed, t):
+        """``(active, consumed)`` after the schedule's entries due at the sample ``t`` (s): the last of them
+        is taken (each replaces the one before)."""
+        if self.entries is None:
+            return active, consumed
+        xp = namespace(active.psi_ref)
+        due = xp.maximum(xp.count_nonzero(self.times <= t + 1e-9), consumed)  # times non-decreasing
+        last = xp.reshape(xp.maximum(due - 1, 0), (1,))
+        entry = Message(*(xp.take(field, last) for field in self.entries))
+        return _select(xp, due > consumed, entry, active), due
 
     def _start(self, observation):
         if observation.psi.shape != (1,):
@@ -317,14 +354,13 @@ class RemoteController:
         xp = namespace(observation.psi)
         zero, none = xp.zeros_like(observation.psi), _none(observation)
         self.split = x_f.shape[-1]
-        z = Remote(0, none.kind, none, none, 0, z_f, z_t, Command(zero, zero), Command(zero, zero))
+        consumed = xp.asarray(0, dtype=xp.int64)
+        z = Remote(0, none.kind, none, none, consumed, z_f, z_t, Command(zero, zero), Command(zero, zero))
         return xp.concat([x_f, x_t], axis=-1), z
 
     def _sample(self, x, z: Remote, t, observation):
         xp = namespace(observation.psi)
-        active, consumed = _take(z.active, z.pending), z.consumed
-        while consumed < len(self.schedule) and self.schedule[consumed][0] <= t + 1e-9:
-            active, consumed = _take(active, self.schedule[consumed][1]), consumed + 1
+        active, consumed = self._scheduled(_take(z.active, z.pending), z.consumed, t)
         fresh = (active.kind > 0) & (t - active.arrival <= self.stale_after)
         mode = xp.where(fresh, active.kind, FALLBACK)
 
@@ -334,15 +370,15 @@ class RemoteController:
         x_f, x_t = x[:, : self.split], x[:, self.split :]
         fallback, tracker = _retarget(z.fallback, target), _retarget(z.tracker, target)
         fallback_command, tracker_command = z.fallback_command, z.tracker_command
-        steers = self._steers(mode)
-        if steers is self.fallback:
-            x_f, fallback, fallback_command = steers.sample(
-                z.count, x_f, fallback, fallback_command, t, observation
-            )
-        elif steers is self.tracker:
-            x_t, tracker, tracker_command = steers.sample(
-                z.count, x_t, tracker, tracker_command, t, observation
-            )
+        by_fallback, by_tracker = self._steering(mode)
+        x_f, fallback, fallback_command = _when(
+            xp, by_fallback,
+            lambda: self.fallback.sample(z.count, x_f, fallback, fallback_command, t, observation),
+            lambda: (x_f, fallback, fallback_command))
+        x_t, tracker, tracker_command = _when(
+            xp, by_tracker,
+            lambda: self.tracker.sample(z.count, x_t, tracker, tracker_command, t, observation),
+            lambda: (x_t, tracker, tracker_command))
         z = Remote(
             z.count + 1,
             mode,
@@ -371,12 +407,9 @@ class RemoteController:
 
     def step(self, state: Remote, t, observation):
         _, state = self._sample(_no_states(observation), state, t, observation)
-        steers = self._steers(state.mode)
-        if steers is self.fallback:
-            return state, state.fallback_command
-        if steers is self.tracker:
-            return state, state.tracker_command
-        return state, Command(state.active.delta_s, state.active.delta_r)
+        return state, self._steered(namespace(observation.psi), state.mode, lambda: state.fallback_command,
+                                    lambda: state.tracker_command,
+                                    lambda: Command(state.active.delta_s, state.active.delta_r))
 
     def outputs(self, state: Remote, t, observation) -> dict:
         return self._columns(_no_states(observation), state, t, observation)
@@ -396,14 +429,17 @@ class ContinuousRemoteController(RemoteController):
         x, z = state
         xp = namespace(x)
         x_f, x_t = x[:, : self.split], x[:, self.split :]
-        steers = self._steers(z.mode)
-        if steers is self.fallback:
-            rate, command = steers.flow(x_f, z.fallback, z.fallback_command, t, observation)
+
+        def fallback():
+            rate, command = self.fallback.flow(x_f, z.fallback, z.fallback_command, t, observation)
             return xp.concat([rate, xp.zeros_like(x_t)], axis=-1), command
-        if steers is self.tracker:
-            rate, command = steers.flow(x_t, z.tracker, z.tracker_command, t, observation)
+
+        def tracker():
+            rate, command = self.tracker.flow(x_t, z.tracker, z.tracker_command, t, observation)
             return xp.concat([xp.zeros_like(x_f), rate], axis=-1), command
-        return xp.zeros_like(x), Command(z.active.delta_s, z.active.delta_r)
+
+        return self._steered(xp, z.mode, fallback, tracker,
+                             lambda: (xp.zeros_like(x), Command(z.active.delta_s, z.active.delta_r)))
 
     def outputs(self, state, t, observation) -> dict:
         return self._columns(*state, t, observation)

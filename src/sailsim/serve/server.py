@@ -159,10 +159,7 @@ class Server:
         if origin is None:
             origin = DEFAULT_ORIGIN if scenario.origin is None else scenario.origin
         self.settings = Replay(fallback=scenario.control, stale_after=float(stale_after))
-        solver = dataclasses.replace(scenario.solver, engine="numpy")  # the remote controller does not trace
-        served = dataclasses.replace(
-            scenario, control=self.settings, origin=tuple(map(float, origin)), solver=solver
-        )
+        served = dataclasses.replace(scenario, control=self.settings, origin=tuple(map(float, origin)))
         self.scenario = as_scenario(served, "--origin")
         self.origin = self.scenario.origin
         self.run_state = Run(self.scenario)

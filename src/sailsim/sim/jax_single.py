@@ -78,7 +78,8 @@ class CompiledSegments:
                        if name not in _DATA and name != "check")
         self.function = _compiled(static, skeleton, layout)
         self.names = list(loop.outputs(0.0, y, hold))  # the controller's columns, in their order
-        self.hold = jax.tree_util.tree_map(jax.numpy.asarray, hold)
+        # the hold between calls as NumPy arrays: cheap to read in between, and of one type for the jit
+        self.hold, self.numpy = hold, functools.partial(jax.tree_util.tree_map, np.asarray)
 
     def __call__(self, y, segments, times, solver, watched):
         """Integrate ``segments`` from ``y`` ``(1, m)``, each ``(t0, t1, horizon, measure, sample, k)``: at
@@ -95,12 +96,13 @@ class CompiledSegments:
         out = np.full(_bucket(len(times)), np.inf)
         out[:len(times)] = times
         rtol, atol, max_step, budget, t_final, max_steps, tries = solver
-        result = self.function(self.params, self.hold, np.asarray(y, dtype=float), *columns[:3],
+        result = self.function(self.params, self.numpy(self.hold), np.asarray(y, dtype=float), *columns[:3],
                                columns[3] > 0, columns[4] > 0, columns[5].astype(np.int64), len(segments),
                                out, len(times), float(rtol), float(atol), float(max_step), int(budget),
                                float(t_final), float(max_steps), float(tries),
                                np.asarray(watched, dtype=float))
-        y, self.hold, t, status, rows, count, bad, steps, code, watched, verdict, h, hr = result
+        y, hold, t, status, rows, count, bad, steps, code, watched, verdict, h, hr = result
+        self.hold = self.numpy(hold)
         plant, angles, outputs = rows
         rows = (np.asarray(plant), np.asarray(angles),
                 {name: np.asarray(outputs[name]) for name in self.names})
