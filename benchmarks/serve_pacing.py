@@ -4,16 +4,20 @@
 
 Runs the Fig. 4 closed loop (3-DOF, the paper's continuous heading controller, 5 m/s of wind) through
 :class:`sailsim.serve.Server`, streaming NMEA 0183 to a UDP port on this machine, for ``--duration``
-simulated seconds at ``--speed 1`` (as long on the wall clock) and at ``--speed FAST``.  Beside them, in
-the same run: the pacing loop alone (the same absolute schedule with nothing to compute: the timer's
-floor) and the simulation alone, unpaced (its cost per 0.1 s step, so the fastest speed this machine
-keeps up with).  Prints the CPUs and load average; nothing is asserted.
+simulated seconds at ``--speed 1`` (as long on the wall clock) and at ``--speed FAST``, on the engine
+``[solver] engine = "auto"`` resolves to (the compiled one where JAX is installed), and at ``--speed
+FAST`` on the NumPy engine too (the baseline).  Beside them, in the same run: the pacing loop alone (the
+same absolute schedule with nothing to compute: the timer's floor) and the simulation alone, unpaced, on
+both engines (its cost per 0.1 s step, so the fastest speed this machine keeps up with), after a short
+run that compiles (or loads from JAX's persistent cache) the compiled engine's code.  Prints the CPUs
+and load average; nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import math
 import os
 import time
@@ -37,9 +41,11 @@ class RecordingPacer(Pacer):
         return super().record(t)
 
 
-def served(duration: float, speed: float):
-    """``(lags (s), wall-clock seconds)`` of a served run of ``duration`` simulated seconds."""
+def served(duration: float, speed: float, engine: str = "auto"):
+    """``(lags (s), wall-clock seconds, the engine that ran)`` of a served run of ``duration`` simulated
+    seconds on ``engine`` (``[solver] engine``)."""
     case = step_scenario(t_final=duration, times=(0.0,), headings=(math.pi / 2,))
+    case = dataclasses.replace(case, solver=dataclasses.replace(case.solver, engine=engine))
 
     async def run():
         async with Server(
@@ -48,7 +54,8 @@ def served(duration: float, speed: float):
             server.pacer = RecordingPacer(speed)
             start = time.perf_counter()
             await server.run()
-            return np.array(server.pacer.lags), time.perf_counter() - start
+            wall = time.perf_counter() - start
+            return np.array(server.pacer.lags), wall, server.run_state.scenario.solver.engine
 
     return asyncio.run(run())
 
@@ -82,22 +89,26 @@ def main() -> None:
     parser.add_argument("--fast", type=float, default=20.0, help="the fast run's speed (20)")
     args = parser.parse_args()
     print(f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the start")
-    _, alone = served(args.duration, math.inf)
-    step = alone / (args.duration / 0.1)
-    print(
-        f"simulation alone, unpaced: {args.duration:g} s simulated in {alone:.2f} s, {1e3 * step:.2f} ms per "
-        f"0.1 s step: it keeps up to about {0.1 / step:.0f}x real time"
-    )
+    _, wall, engine = served(2.0, math.inf)
+    print(f"a 2 s run on the {engine} engine, compiling its code (or loading it): {wall:.2f} s")
+    for requested in ("numpy", "auto"):
+        _, alone, engine = served(args.duration, math.inf, requested)
+        step = alone / (args.duration / 0.1)
+        print(
+            f"simulation alone, unpaced, {engine} engine: {args.duration:g} s simulated in {alone:.2f} s, "
+            f"{1e3 * step:.2f} ms per 0.1 s step: it keeps up to about {0.1 / step:.0f}x real time"
+        )
     print(
         f"{'':34} {'outputs':>7} {'mean ms':>9} {'p99 ms':>9} {'worst ms':>9} {'> 50 ms':>8} {'last ms':>9} "
         f"{'wall s':>8}"
     )
     print(row("pacing alone, --speed 1", timer_floor(args.duration, 1.0)))
-    lags, wall = served(args.duration, 1.0)
-    print(row("served, --speed 1", lags, wall))
+    lags, wall, engine = served(args.duration, 1.0)
+    print(row(f"served, --speed 1, {engine}", lags, wall))
     print(row(f"pacing alone, --speed {args.fast:g}", timer_floor(args.duration, args.fast)))
-    lags, wall = served(args.duration, args.fast)
-    print(row(f"served, --speed {args.fast:g}", lags, wall))
+    for requested in ("numpy", "auto"):
+        lags, wall, engine = served(args.duration, args.fast, requested)
+        print(row(f"served, --speed {args.fast:g}, {engine}", lags, wall))
     print(
         f"load average {os.getloadavg()[0]:.2f} at the end; lag: how late (wall clock) each 10 Hz output "
         "went out after its due time start + t / speed; 'last': the run's end"

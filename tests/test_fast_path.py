@@ -14,6 +14,7 @@ from sailsim.cli import main
 from sailsim.control import Command
 from sailsim.io import InputError, load_scenario
 from sailsim.physics.frames import namespace
+from sailsim.scenario import Replay
 from sailsim.sim import simulate
 
 pytest.importorskip("jax")
@@ -34,6 +35,29 @@ def test_the_compiled_engine_gives_the_numpy_path_numbers(name):
         scenario = dataclasses.replace(scenario, t_final=60.0)
     numpy, compiled = simulate(on("numpy", scenario)), simulate(on("jax", scenario))
     assert compiled.scenario.solver.engine == "jax" and numpy.scenario.solver.engine == "numpy"
+    assert compiled.names == numpy.names and len(compiled) == len(numpy)
+    for column in numpy.names:
+        scale = max(1.0, np.abs(numpy[column]).max())
+        np.testing.assert_allclose(compiled[column], numpy[column], rtol=0, atol=1e-9 * scale, err_msg=column)
+
+
+@pytest.mark.parametrize("name", ["step_response", "beam_reach"])
+def test_a_replay_of_served_commands_gives_the_numpy_path_numbers(name):
+    """The remote controller of ``sailsim serve`` traces: its replay (a schedule of commands: two heading
+    targets taken at the same sample, angles, a later target, each stale 2 s on) agrees on both engines as
+    the other controllers do; over the heading controller sampled at 20 Hz (its reference stepped at its
+    own samples) and as the tracker of an open loop."""
+    scenario = dataclasses.replace(load_scenario(EXAMPLES / f"{name}.toml"), t_final=12.0)
+    if name == "step_response":
+        scenario = dataclasses.replace(scenario, control=dataclasses.replace(scenario.control, sampling=20.0))
+    commands = [(1.0, 0.95, "heading", (0.3, 0.0)), (1.0, 1.0, "heading", (0.4, 0.0)),
+                (4.0, 3.97, "angles", (-0.7, 0.25)), (6.5, 6.4, "heading", (1.0, 0.0))]
+    times, arrivals, kinds, values = zip(*commands)
+    replay = dataclasses.replace(scenario, control=Replay(fallback=scenario.control, stale_after=2.0,
+                                                          times=times, arrivals=arrivals, kinds=kinds,
+                                                          values=values))
+    numpy, compiled = simulate(on("numpy", replay)), simulate(on("jax", replay))
+    assert compiled.scenario.solver.engine == "jax" and set(numpy["remote"]) == {0.0, 1.0, 2.0}
     assert compiled.names == numpy.names and len(compiled) == len(numpy)
     for column in numpy.names:
         scale = max(1.0, np.abs(numpy[column]).max())

@@ -23,7 +23,7 @@ from websockets.asyncio.client import connect
 from sailsim.analysis.step_response import step_metrics, step_scenario
 from sailsim.cli import main
 from sailsim.control import Command
-from sailsim.control.remote import ANGLES, HEADING
+from sailsim.control.remote import ANGLES, FALLBACK, HEADING
 from sailsim.io import load_scenario, scenario_to_toml
 from sailsim.scenario import Sensors
 from sailsim.serve import Server, nmea, signalk, to_lat_lon, to_north_west
@@ -255,6 +255,43 @@ def test_hsc_headings_turn_the_boat_as_the_step_response():
     assert served.settling_time == pytest.approx(fig4.settling_time, abs=0.5)
     last = [float(m.heading) for t, m in sentences if m.sentence_type == "HDT"][-10:]
     assert np.all(np.abs(wrapped(last, 315.0)) <= served.band * 180.0 / math.pi)  # within the settling band
+
+
+@pytest.mark.parametrize("name", ["step_response", "beam_reach", "gusty_course"])
+def test_the_served_loop_runs_compiled_with_the_numpy_engine_numbers(name, monkeypatch):
+    """Served under ``engine = "auto"`` with JAX installed, the run is on the compiled engine, the commands
+    taken between its calls included: a heading target (HSC, t >= 3 s), then rudder and sail angles
+    (PSSMC, t >= 6 s), each stale 2 s later.  The NumPy engine given the same commands (the replay) gives
+    the same trajectory to 1e-9; the cases: the remote target over Fig. 4's reference (continuous heading
+    controller), over the sampled mission guidance (4-DOF, gusts, tide), and the tracker of an open loop."""
+    pytest.importorskip("jax")
+    monkeypatch.setenv("SAILSIM_ENGINE", "auto")  # the suite's "auto" is NumPy (conftest.py)
+    case = load_scenario(os.path.join(EXAMPLES, f"{name}.toml"))
+    case = dataclasses.replace(case, t_final=10.0, output_dt=0.1)
+    script = {
+        3.0: nmea.sentence("APHSC", "300.0", "T", "", "M"),
+        6.0: nmea.sentence("PSSMC", "-5.0", "-30.0"),
+    }
+
+    async def client(server):
+        def react(t, message):
+            due = [at for at in script if message.sentence_type == "RMC" and t >= at]
+            return [script.pop(at) for at in due]
+
+        return await read_nmea(server, react)
+
+    server, _, _ = serve(case, client, nmea=[f"tcp://{LOOPBACK}:0"], speed=math.inf, stale_after=2.0)
+    served = server.result()
+    assert server.run_state.scenario.solver.engine == served.scenario.solver.engine == "jax"
+    assert [r.kind for r in server.received] == ["heading", "angles"]
+    assert set(served["remote"]) == {FALLBACK, HEADING, ANGLES}
+    replay = server.replay_scenario()
+    numpy = simulate(dataclasses.replace(replay, solver=dataclasses.replace(replay.solver, engine="numpy")))
+    assert numpy.scenario.solver.engine == "numpy" and numpy.names == served.names
+    assert len(numpy) == len(served) == 101
+    for column in numpy.names:
+        scale = max(1.0, np.abs(numpy[column]).max())
+        np.testing.assert_allclose(served[column], numpy[column], rtol=0, atol=1e-9 * scale, err_msg=column)
 
 
 class RudderFrom:

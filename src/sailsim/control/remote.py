@@ -20,10 +20,11 @@ held as they are, within the actuators' travel.
 
 Who steers (state ``mode``, trajectory column ``remote``): 0 the fallback, 1 a heading target, 2 angles
 (:data:`MODES`).  Only the controller that steers is sampled and has its continuous states integrated;
-the other is frozen.  One boat (N = 1, the scipy path or the compiled one).  Every choice on the state
-(who steers, whether a part is due, which schedule entries are due) is a ``where`` on the array namespace,
-so that JAX traces the controller (:mod:`sailsim.sim.jax_single`); where the value is known now (NumPy
-arrays), only the branch chosen is evaluated (:func:`_when`): the same numbers at half the cost.
+the other is frozen.  One boat (N = 1: the scipy path, or the compiled one of :mod:`sailsim.sim.jax_single`,
+which traces this controller).  Every choice on the state (who steers, whether a part's sample is due,
+which schedule entries are due) is a ``where`` of the array namespace; on NumPy arrays, whose values are
+known, only the branch chosen is evaluated (:func:`_when`): the same numbers, and the other part is not
+computed at all (about half the cost of a real-time run on the scipy path).
 """
 
 from __future__ import annotations
@@ -219,14 +220,14 @@ def overridable(reference, command_period: float):
 class Remote(NamedTuple):
     """The remote controller's state (a continuous-time one's ``z`` part): ``count`` of samples so far,
     ``mode`` that steers ``(N,)``, the ``active`` command and the ``pending`` one (received, taken at the
-    next sample), how many schedule entries are ``consumed`` (an integer scalar), the fallback's and the
-    tracker's states (``z`` parts) and held commands."""
+    next sample), how many schedule entries are ``consumed`` (``count`` and ``consumed`` integer scalars),
+    the fallback's and the tracker's states (``z`` parts) and held commands."""
 
-    count: int
+    count: Any
     mode: Any
     active: Message
     pending: Message
-    consumed: int
+    consumed: Any
     fallback: Any
     tracker: Any
     fallback_command: Command

@@ -5,7 +5,9 @@ The run is a :class:`sailsim.sim.Run` of the scenario whose ``[control]`` became
 :class:`sailsim.scenario.Replay` over the scenario's own controller (its fallback), with no commands
 yet: its controller (:class:`sailsim.control.remote.RemoteController`) samples every ``period`` (0.1 s,
 or a divisor of it that the scenario's controller needs), and the server advances the run one sample at a
-time, each at its due time (:class:`sailsim.serve.pacing.Pacer`).  Between two samples it sends what the
+time, each at its due time (:class:`sailsim.serve.pacing.Pacer`), on the engine the scenario's ``[solver]
+engine`` resolves to (under ``"auto"`` the compiled one where JAX is installed, its code compiled before the
+clock starts).  Between two samples it sends what the
 boat measures (the observation, through ``[sensors]`` when the scenario has them) and takes the commands
 that arrived: each is put into the controller's state and takes effect at the next sample.  Every
 command is recorded with its arrival time (the simulated clock's reading, s) and the sample it took
@@ -270,6 +272,8 @@ class Server:
         if self.epoch is None:
             self.epoch = datetime.now(UTC)
         steps = math.floor(self.scenario.t_final / period + 1e-9)
+        if run.compiled is not None:  # the sockets served meanwhile
+            await asyncio.to_thread(self._compile)
         self.pacer.restart()
         self._emit(True)
         for k in range(1, steps + 1):
@@ -304,6 +308,15 @@ class Server:
             else f"finished at t = {run.t:.1f} s"
         )
         return run.success
+
+    def _compile(self) -> None:
+        """Compile the compiled engine's code before the clock starts (seconds; JAX's persistent cache keeps
+        it for later runs): a throwaway run of the scenario takes the first two samples, whose shapes (one
+        sample's segments and rows) the run's calls have, but for a cut off the sample grid (a sensor's
+        sample, a reference's step) that compiles when the run reaches it."""
+        warm = Run(self.scenario)
+        warm.advance(self.period)
+        warm.advance(2.0 * self.period)
 
     def _watch_mode(self) -> None:
         """Say who steers when it changes."""
