@@ -140,7 +140,8 @@ def message(verdict: int, counts, t: float, tries: int, h: float, hr: float, t_f
                  f"dynamics need (h|lambda| = {hr:.2g} at the end)")
         return (f"stopped at t = {t:.6g} s: {cause}: the right-hand side is not smooth at this scale (a "
                 f"controller switching at every step, as saturated high gains chatter, or a forcing far "
-                f"faster than the boat); sample the controller ([control] sampling = RATE) or lower its gains")
+                f"faster than the boat); sample the controller ([control] sampling = RATE) or lower its "
+                f"gains")
     pace = (t - window_t) / tried
     needed = (t_final - t) / pace if pace > 0 else np.inf
     return (f"stopped at t = {t:.6g} s after {tries} steps: at the pace of its last {tried:.0f}, "
