@@ -1,4 +1,4 @@
-"""Sweep scaling on Dask: ``python benchmarks/sweep_scaling.py`` (2-4 minutes on 2 cores).
+"""Sweep scaling on Dask: ``python benchmarks/sweep_scaling.py`` (4-6 minutes on 2 cores).
 
 20,000 closed-loop cases: the paper's Fig. 4 scenario (``examples/step_response.toml``: 3-DOF, default
 boat, backstepping heading controller with the optimal sail rule, the controller sampled at every step)
@@ -37,7 +37,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 CASES = (100, 200)  # wind directions x wind speeds
 CHUNK = 1000
 T_FINAL, STEP_AT = 10.0, 5.0
-ROUNDS = 2
+ROUNDS = 3
 
 
 def write_sweep(folder: Path) -> Path:
