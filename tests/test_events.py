@@ -168,3 +168,21 @@ def test_dopri5s_rule_counts_a_streak_from_every_thousandth_step_and_spares_a_ch
     assert set(verdicts(3.9, 1e-3, 5.0)) == {watch.OK}  # 3.9 s left: 3,900 steps, cheap
     assert set(verdicts(3.9, 0.5, 1e6)) == {watch.OK}  # steps of max_step: stiffness costs nothing
     assert set(verdicts(3.0, 1e-3, 1e3)) == {watch.OK}
+
+
+def test_steps_far_finer_than_smooth_dynamics_need_are_rough():
+    """Steps of 1e-4 s (max_step 0.5 s) with h|lambda| = 1e-4, a hundredth of what a smooth mode at rtol
+    1e-3 holds them to (about 1.05): rough at the window's end though no step was rejected; h|lambda| = 1
+    at the same steps is a smooth mode resolved, not rough."""
+    assert watch.smooth_h_lambda(1e-3) == pytest.approx((1e-3 / 8.05e-4) ** 0.2, rel=1e-3)
+
+    def verdicts(hr):
+        counts, out = watch.start(), []
+        for k in range(1, 1100):
+            counts, verdict = watch.watch(counts, k * 1e-4, 1e-4, k, hr, (20.0, 10**9, 0.5, 1e-3))
+            out.append(int(verdict))
+        return out
+
+    fine = verdicts(1e-4)
+    assert fine.index(watch.ROUGH) == 999 and set(fine[:999]) == {watch.OK}
+    assert set(verdicts(1.0)) == {watch.OK}

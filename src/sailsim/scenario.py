@@ -210,6 +210,12 @@ class Sensors:
     wind_speed_bias: float = param(0.0, unit="m/s", check="any", doc="wind speed bias")
 
 
+def _table(factory, doc: str):
+    """A field holding an optional table of the scenario, ``factory()`` (its defaults) where absent."""
+    return field(default_factory=factory,
+                 metadata={"unit": "-", "check": "any", "doc": doc, "required": False})
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One simulation: model, boat, environment, disturbances, initial state, control, solver."""
@@ -220,28 +226,19 @@ class Scenario:
     output_dt: float = param(0.5, unit="s", check="positive", doc="time between output rows")
     forces: str = param("exact", unit="-", check="any",
                         doc='"exact" foil force of (1) with (11), or "simplified" (12)-(13)')
-    environment: Environment = field(default_factory=Environment,
-                                     metadata={"unit": "-", "check": "any", "doc": "[environment]",
-                                               "required": False})
-    wind: Wind = field(default_factory=Wind,
-                       metadata={"unit": "-", "check": "any", "doc": "[wind]", "required": False})
-    current: Current = field(default_factory=Current,
-                             metadata={"unit": "-", "check": "any", "doc": "[current]", "required": False})
+    environment: Environment = _table(Environment, "[environment]")
+    wind: Wind = _table(Wind, "[wind]")
+    current: Current = _table(Current, "[current]")
     initial: dict[str, float] = field(default_factory=dict,
                                       metadata={"unit": "SI", "check": "any",
                                                 "doc": "[initial] state by column name; "
                                                        "missing ones are zero",
                                                 "required": False})
-    control: OpenLoop | HeadingControl | Replay = field(default_factory=OpenLoop,
-                                                        metadata={"unit": "-", "check": "any",
-                                                                  "doc": "[control]", "required": False})
+    control: OpenLoop | HeadingControl | Replay = _table(OpenLoop, "[control]")
     mission: Mission | None = param(None, unit="-",
                                     doc="[mission]: waypoints for the guidance (absent: none)")
-    actuators: Actuators = field(default_factory=Actuators,
-                                 metadata={"unit": "-", "check": "any", "doc": "[actuators]",
-                                           "required": False})
-    solver: Solver = field(default_factory=Solver,
-                           metadata={"unit": "-", "check": "any", "doc": "[solver]", "required": False})
+    actuators: Actuators = _table(Actuators, "[actuators]")
+    solver: Solver = _table(Solver, "[solver]")
     sensors: Sensors | None = param(None, unit="-",
                                     doc="[sensors]: measurement noise (absent: exact measurements)")
     origin: tuple[float, float] | None = param(None, unit="deg", check="any",

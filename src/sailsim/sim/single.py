@@ -88,6 +88,8 @@ class Run:
         self.success, self.message, self.event = True, "ok", ""
         self.steps, self.started = 0, time.monotonic()
         self.watched = watch.start()  # RK45's steps watched across segments (sailsim.sim.watch)
+        solver = scenario.solver
+        self.limits = (t_final, solver.max_steps, solver.max_step, solver.rtol)  # what the watch weighs
         self.requested_engine = scenario.solver.engine
         self.compiled = self._compile(scenario.solver.engine)
         engine = "numpy" if self.compiled is None else "jax"  # the resolved scenario says which engine ran
@@ -177,8 +179,7 @@ class Run:
         elif status == jax_single.WATCHED:
             self.steps += steps
             self.success, self.event = False, watch.EVENTS[verdict]
-            self.message = watch.message(verdict, watched, t, self.steps, h, hr, scenario.t_final,
-                                         settings.max_steps)
+            self.message = watch.message(verdict, watched, t, self.steps, h, hr, self.limits)
         elif status == jax_single.BUDGET:
             self.steps = scenario.solver.max_steps
             self._check(t, y[0])  # says which budget
@@ -282,14 +283,11 @@ class Run:
         if isinstance(solver, scipy.integrate.RK45):
             h = solver.h_previous
             hr = float(watch.h_rho(h, solver.K, solver.y_old, solver.y))
-            counts, verdict = watch.watch(self.watched, t, h, self.steps, hr,
-                                          (self.scenario.t_final, settings.max_steps, settings.max_step,
-                                           settings.rtol))
+            counts, verdict = watch.watch(self.watched, t, h, self.steps, hr, self.limits)
             self.watched = counts
             if verdict:
                 self.success, self.event = False, watch.EVENTS[int(verdict)]
-                self.message = watch.message(int(verdict), counts, t, self.steps, h, hr,
-                                             self.scenario.t_final, settings.max_steps)
+                self.message = watch.message(int(verdict), counts, t, self.steps, h, hr, self.limits)
                 return False
         wall = time.monotonic() - self.started
         if self.steps < settings.max_steps and wall <= settings.max_wall_time:

@@ -123,10 +123,10 @@ def watch(counts, t, h, tries, hr, run, xp=np):
     return counts, verdict
 
 
-def message(verdict: int, counts, t: float, tries: int, h: float, hr: float, t_final: float,
-            max_steps: int) -> str:
+def message(verdict: int, counts, t: float, tries: int, h: float, hr: float, run) -> str:
     """The one line of a run stopped by ``verdict`` at ``t`` (s) after ``tries``, its last step ``h`` (s) and
-    ``h rho = hr``, from the ``counts`` :func:`watch` returned with it."""
+    ``h rho = hr``, from the ``counts`` :func:`watch` returned with it (``run`` as for :func:`watch`)."""
+    t_final, max_steps = run[:2]
     accepted, _, _, window_tries, window_accepted, window_t, fine = (float(c) for c in counts)
     tried, taken = tries - window_tries, accepted - window_accepted
     if verdict == STIFF:
