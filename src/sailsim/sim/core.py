@@ -217,6 +217,11 @@ class Loop:
 
     def derivative(self, t, y, hold: Hold):
         """``y_dot`` ``(N, m)`` at the time ``t`` (s)."""
+        return self.rates(t, y, hold)[0]
+
+    def rates(self, t, y, hold: Hold):
+        """``(y_dot, command)`` at the time ``t`` (s): ``y_dot`` ``(N, m)`` and the command in force (clipped,
+        the servos' targets with ``[actuators] kind = "servo"``)."""
         n, parts = self.n, []
         if self.continuous:
             x_dot, command = self.controller.flow(self._state(y, hold), t, self.observation(t, y, hold))
@@ -235,7 +240,7 @@ class Loop:
                                    flow_at(self.current, t), self.exact)
         if self.continuous:
             parts.append(x_dot)
-        return join([plant_dot, *parts]) if parts else plant_dot
+        return (join([plant_dot, *parts]) if parts else plant_dot), command
 
     def event(self, y):
         """Per boat ``(N,)``, the physical end that ``y`` has reached: 0 none, else a code of :data:`EVENTS`

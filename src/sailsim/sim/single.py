@@ -27,6 +27,7 @@ from ..presets import complete_six_dof
 from ..scenario import SOLVER_METHODS
 from . import jax_single, watch
 from .core import EVENTS, Loop, event_message
+from .straight import StraightLoop
 from .result import Result, trajectory_columns
 
 __all__ = ["Run", "simulate", "output_times", "initial_plant_state"]
@@ -92,6 +93,8 @@ class Run:
         self.limits = (t_final, solver.max_steps, solver.max_step, solver.rtol)  # what the watch weighs
         self.requested_engine = scenario.solver.engine
         self.compiled = self._compile(scenario.solver.engine)
+        # the NumPy path's derivative and rows: straight-line code, or the loop itself (same methods)
+        self.straight = StraightLoop(loop) if self.compiled is None else loop
         engine = "numpy" if self.compiled is None else "jax"  # the resolved scenario says which engine ran
         self.scenario = dataclasses.replace(scenario,
                                             solver=dataclasses.replace(scenario.solver, engine=engine))
@@ -121,7 +124,7 @@ class Run:
         self.hold = self.hold._replace(state=state)
 
     def _record(self, t, state) -> None:
-        plant, angles, outputs = self.loop.row(t, state[None, :], self.hold)
+        plant, angles, outputs = self.straight.row(t, state[None, :], self.hold)
         self.rows.append((np.array([t]), plant, angles, outputs))
 
     def _advance_compiled(self, t_stop: float) -> None:
@@ -153,7 +156,7 @@ class Run:
         except Exception as error:  # a controller that does not trace (NumPy-only code): the NumPy path
             if self.requested_engine == "jax" or not _is_tracing_error(error):
                 raise
-            self.compiled = None
+            self.compiled, self.straight = None, StraightLoop(self.loop)
             self.scenario = dataclasses.replace(scenario,
                                                 solver=dataclasses.replace(scenario.solver, engine="numpy"))
             return
@@ -236,8 +239,8 @@ class Run:
             if done:
                 return self.success
 
-            def fun(t, state, hold=self.hold):
-                return loop.derivative(t, state[None, :], hold)[0]
+            def fun(t, state, hold=self.hold, straight=self.straight):
+                return straight.derivative(t, state[None, :], hold)[0]
 
             # first try the whole segment (at most max_step): short segments between samples then cost one
             # step, not scipy's initial step selection and its small first step; a step too long is rejected
