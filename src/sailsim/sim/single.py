@@ -232,7 +232,7 @@ class Run:
             if measure:
                 self.hold = loop.measure(self.t, self.y, self.hold, round(self.t * scenario.sensors.rate))
             if sample:
-                self.y, self.hold = loop.sample(self.t, self.y, self.hold)
+                self.y, self.hold = self.straight.sample(self.t, self.y, self.hold)
             while self.next_out < len(self.times) and self.times[self.next_out] <= self.t + 1e-12:
                 self._record(self.times[self.next_out], self.y[0])
                 self.next_out += 1

@@ -139,8 +139,9 @@ _COMPARE = {name: _element("{0} " + symbol + " {1}", fold, "b") for name, symbol
 def _where_element(condition, a, b):
     if type(condition) is not _Var:
         return a if condition else b
-    kind = "b" if _kind(a) == _kind(b) == "b" else "f"
-    return _emit(kind, "{1} if {0} else {2}", condition, a, b)
+    kinds = {_kind(a), _kind(b)}
+    return _emit("b" if kinds == {"b"} else "i" if kinds <= {"b", "i"} else "f", "{1} if {0} else {2}",
+                 condition, a, b)
 
 
 _WHERE = np.frompyfunc(_where_element, 3, 1)
@@ -156,6 +157,7 @@ _ISFINITE = _element("_isfinite({0})", np.isfinite, "b")
 _ISNAN = _element("_isnan({0})", np.isnan, "b")
 _FLOAT = _element("float({0})", np.float64, "f")
 _TO_BOOL = _element("bool({0})", np.bool_, "b")
+_TO_INT = _element("int({0})", np.int64, "i")
 _NONZERO = _element("1 if {0} else 0", lambda a: int(bool(a)), "i")
 
 #: What the generated code calls: Python's floats and the C library's functions.
@@ -199,6 +201,12 @@ class SymArray:
     ndim = property(lambda self: self.cells.ndim)
     size = property(lambda self: self.cells.size)
     T = property(lambda self: SymArray(self.cells.T))
+
+    @property
+    def dtype(self):
+        """bool where every cell is a bool, int64 where every one is an integer or a bool, else float64."""
+        kinds = {_kind(c) for c in self.cells.flat}
+        return np.dtype(bool if kinds <= {"b"} else np.int64 if kinds <= {"b", "i"} else np.float64)
 
     def __len__(self):
         return len(self.cells)
@@ -278,6 +286,8 @@ class _Namespace:
             return _apply(_FLOAT, x)
         if np.dtype(dtype).kind == "b":
             return _apply(_TO_BOOL, x)
+        if np.dtype(dtype).kind == "i":
+            return _apply(_TO_INT, x)
         raise TraceError(f"no straight-line form for astype to {np.dtype(dtype)}")
 
     @staticmethod
@@ -383,12 +393,17 @@ def _leaves(tree, values: list, key: list) -> None:
     """Append ``tree``'s numbers to ``values`` (arrays flattened) and its structure to ``key``: tuples
     (named ones too), lists and dicts of arrays, numbers, None and strings."""
     kind = type(tree)
-    if kind is np.ndarray:
+    if kind is float:
+        values.append(tree)
+        key.append("f")
+    elif kind is np.ndarray:
         if tree.dtype.kind not in "fbiu":
             raise TraceError(f"an array of dtype {tree.dtype}")
         values.extend(tree.ravel().tolist())
         key.append((tree.shape, tree.dtype.kind))
-    elif kind is float or kind is int or kind is bool or isinstance(tree, np.generic):
+    elif tree is None or kind is str:
+        key.append(tree)
+    elif kind is int or kind is bool or isinstance(tree, np.generic):
         values.append(tree.item() if isinstance(tree, np.generic) else tree)
         key.append(_kind(tree))
     elif isinstance(tree, (tuple, list)):
@@ -399,8 +414,6 @@ def _leaves(tree, values: list, key: list) -> None:
         key.append((dict, tuple(tree)))
         for item in tree.values():
             _leaves(item, values, key)
-    elif tree is None or kind is str:
-        key.append(tree)
     else:
         raise TraceError(f"a leaf of type {kind.__name__}")
 
@@ -427,101 +440,110 @@ def _symbolic(tree, names: list):
     return tree
 
 
-def _template(tree, outputs: list):
-    """The output ``tree`` as a template for :func:`_rebuild`: each array a ``(slice, shape, dtype)`` of the
-    flat outputs (their cells appended to ``outputs``), constants kept."""
+def _result(tree, constants: dict) -> str:
+    """The source of an expression that builds the output ``tree`` from the recorded values: each array
+    of its cells (bool where all are bools, int64 where all are integers or bools), tuples, named tuples, lists and dicts rebuilt, other
+    leaves constants of the function (named in ``constants``, copied at each call)."""
     if type(tree) is SymArray:
         cells = tree.cells
-        start = len(outputs)
-        outputs.extend(cells.ravel().tolist())
-        dtype = bool if all(_kind(c) == "b" for c in outputs[start:]) else float
-        return ("array", slice(start, len(outputs)), cells.shape, dtype)
+        kinds = {_kind(c) for c in cells.flat}
+        dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
+
+        def nested(a):
+            return "[" + ", ".join(nested(x) for x in a) + ",]" if isinstance(a, np.ndarray) and a.ndim \
+                else _code(a)
+
+        shape = "" if cells.ndim else ".reshape(())"
+        return f"_array({nested(cells) if cells.ndim else _code(cells.item())}, {dtype}){shape}"
     if isinstance(tree, tuple):
-        items = tuple(_template(item, outputs) for item in tree)
-        return ("tuple", type(tree), items)
+        items = ", ".join(_result(item, constants) for item in tree)
+        if hasattr(tree, "_fields"):
+            name = f"_k{len(constants)}"
+            constants[name] = type(tree)
+            return f"{name}({items})"
+        return f"({items},)"
     if isinstance(tree, list):
-        return ("list", list, tuple(_template(item, outputs) for item in tree))
+        return "[" + ", ".join(_result(item, constants) for item in tree) + "]"
     if type(tree) is dict:
-        return ("dict", tuple(tree), tuple(_template(item, outputs) for item in tree.values()))
-    return ("constant", copy.deepcopy(tree))
+        return "{" + ", ".join(f"{k!r}: {_result(v, constants)}" for k, v in tree.items()) + "}"
+    name = f"_k{len(constants)}"
+    constants[name] = copy.deepcopy(tree)
+    return f"_copy({name})"
 
 
-def _rebuild(template, flat):
-    tag = template[0]
-    if tag == "array":
-        _, part, shape, dtype = template
-        return np.array(flat[part], dtype=dtype).reshape(shape)
-    if tag == "tuple":
-        _, kind, items = template
-        built = [_rebuild(item, flat) for item in items]
-        return kind(*built) if hasattr(kind, "_fields") else kind(built)
-    if tag == "list":
-        return [_rebuild(item, flat) for item in template[2]]
-    if tag == "dict":
-        return dict(zip(template[1], (_rebuild(item, flat) for item in template[2])))
-    return copy.copy(template[1])
-
-
-def _source(names: list, outputs: list) -> str:
-    """The straight-line function of the inputs ``names`` returning ``outputs``, the operations that feed
-    no output left out."""
-    needed = {o.name for o in outputs if type(o) is _Var}
+def _source(names: list, result: str) -> str:
+    """The straight-line function of the inputs ``names`` (in one list) returning ``result``, the operations
+    that feed no output left out."""
+    needed = {name for name in _names(result)}
     lines = []
     for name, expression, reads in reversed(_TAPE):
         if name in needed:
             lines.append(f"    {name} = {expression}")
             needed.update(reads)
-    body = "\n".join(reversed(lines))
-    returned = ", ".join(_code(o) for o in outputs)
-    return f"def straight({', '.join(names)}):\n{body}\n    return ({returned},)\n"
+    unpack = f"    {', '.join(names)}, = inputs\n" if names else ""
+    return f"def straight(inputs):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
+
+
+def _names(source: str) -> set:
+    """The recorded values' names (``v`` and a number) that ``source`` reads."""
+    import re
+
+    return set(re.findall(r"\bv[0-9]+\b", source))
 
 
 def straight(function, *args):
     """``function`` (pure, of trees of arrays and numbers) traced at ``args`` and compiled: a function of
-    the flat numbers of such arguments (:func:`_leaves`' order) returning the flat numbers of its result,
-    and the template that rebuilds the result from them (:func:`_rebuild`).  Raises :class:`TraceError`
-    (or the error of an operation that the symbolic arrays do not support) where it cannot trace."""
+    the list of the numbers of such arguments (in :func:`_leaves`' order) that returns the result.  Raises
+    :class:`TraceError` (or the error of an operation the symbolic arrays do not support) where it
+    cannot trace."""
     names: list = []
     symbolic = [_symbolic(a, names) for a in args]
     del _TAPE[:]
+    constants: dict = {}
     try:
-        result = function(*symbolic)
-        outputs: list = []
-        template = _template(result, outputs)
-        source = _source(names, outputs)
+        source = _source(names, _result(function(*symbolic), constants))
     finally:
         del _TAPE[:]
-    namespace = dict(_GLOBALS)
+    namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool, "_int": np.int64,
+                 "_copy": copy.copy}
     exec(compile(source, "<sailsim straight-line loop>", "exec"), namespace)  # noqa: S102 - our own code
-    return namespace["straight"], template
+    return namespace["straight"]
 
 
 class _Compiled:
     """A pure function compiled once per structure of its arguments (:func:`straight`); None where it
-    cannot be (then or at a call whose numbers leave Python's float arithmetic)."""
+    cannot be (then or at a call whose numbers leave Python's float arithmetic).  Its first argument (the
+    loop's hold, the same object for all the calls of a segment) is flattened once per object."""
 
     def __init__(self, function):
         self.function, self.cache = function, {}
+        self.first = (None, None, None)  # the last first argument, its numbers and structure
 
-    def __call__(self, *args):
-        values, key = [], []
+    def __call__(self, first, *args):
+        if first is not self.first[0]:
+            flat, structure = [], []
+            try:
+                _leaves(first, flat, structure)
+            except TraceError:
+                return None
+            self.first = (first, flat, tuple(structure))
+        values, key = list(self.first[1]), [self.first[2]]
         try:
             _leaves(args, values, key)
         except TraceError:
             return None
         key = tuple(key)
-        entry = self.cache.get(key)
-        if entry is None:
+        function = self.cache.get(key)
+        if function is None:
             try:
-                entry = straight(self.function, *args)
+                function = straight(self.function, first, *args)
             except Exception:  # untraceable code: the generic code runs it (and raises its own errors)
-                entry = False
-            self.cache[key] = entry
-        if entry is False:
+                function = False
+            self.cache[key] = function
+        if function is False:
             return None
-        function, template = entry
         try:
-            return _rebuild(template, function(*values))
+            return function(values)
         except (ArithmeticError, ValueError):  # NumPy would give an infinity or a NaN here
             return None
 
@@ -537,40 +559,55 @@ class StraightLoop:
         traced.check = False  # commands checked on the numbers, below
         self.flows = [callable(v) for v in (loop.wind, loop.current)]
 
-        def rates(t, y, hold, wind, current):
+        def rates(hold, t, y, wind, current):
             traced.wind, traced.current = (w if f else v for w, f, v in
                                            zip((wind, current), self.flows, (loop.wind, loop.current)))
             return traced.rates(t, y, hold)
 
-        def row(t, y, hold, wind, current):
+        def row(hold, t, y, wind, current):
             traced.wind, traced.current = (w if f else v for w, f, v in
                                            zip((wind, current), self.flows, (loop.wind, loop.current)))
             return traced.row(t, y, hold)
 
-        self._rates, self._row = _Compiled(rates), _Compiled(row)
+        def sample(hold, t, y, wind, current):
+            traced.wind, traced.current = (w if f else v for w, f, v in
+                                           zip((wind, current), self.flows, (loop.wind, loop.current)))
+            return traced.sample(t, y, hold)
+
+        self._rates, self._row, self._sample = _Compiled(rates), _Compiled(row), _Compiled(sample)
 
     def _velocities(self, t):
         """The wind and current at ``t`` where they vary in time (as the kernels take them), else None."""
         return [flow_at(v, t) if f else None for v, f in zip((self.loop.wind, self.loop.current), self.flows)]
 
-    def _check(self, command, t) -> None:
-        if self.loop.check and not all(math.isfinite(a) for a in (*command[0].ravel(), *command[1].ravel())):
-            check_command(Command(*command), self.loop.controller, t)
+    def _check(self, delta_s, delta_r, t) -> None:
+        """The loop's error if the sail or rudder command ``(1,)`` (rad) at ``t`` (s) is not finite."""
+        if self.loop.check and not (math.isfinite(delta_s[0]) and math.isfinite(delta_r[0])):
+            check_command(Command(delta_s, delta_r), self.loop.controller, t)
 
     def derivative(self, t, y, hold):
         """``y_dot`` ``(1, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative`."""
-        out = self._rates(t, y, hold, *self._velocities(t))
+        out = self._rates(hold, t, y, *self._velocities(t))
         if out is None:
             return self.loop.derivative(t, y, hold)
         y_dot, command = out
-        self._check(command, t)
+        self._check(*command, t)
         return y_dot
 
     def row(self, t, y, hold):
         """A trajectory row at ``t`` (s), as :meth:`sailsim.sim.core.Loop.row`."""
-        out = self._row(t, y, hold, *self._velocities(t))
+        out = self._row(hold, t, y, *self._velocities(t))
         if out is None:
             return self.loop.row(t, y, hold)
         if self.loop.continuous and not self.loop.servo:
-            self._check((out[1][:, 0], out[1][:, 1]), t)
+            self._check(out[1][:, 0], out[1][:, 1], t)
+        return out
+
+    def sample(self, t, y, hold):
+        """``(y, hold)`` after the controller's sample at ``t`` (s), as :meth:`sailsim.sim.core.Loop.sample`."""
+        out = self._sample(hold, t, y, *self._velocities(t))
+        if out is None:
+            return self.loop.sample(t, y, hold)
+        if not self.loop.continuous:
+            self._check(*out[1].command, t)
         return out
