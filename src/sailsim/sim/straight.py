@@ -450,7 +450,7 @@ def _result(tree, constants: dict) -> str:
         dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
 
         def nested(a):
-            return "[" + ", ".join(nested(x) for x in a) + ",]" if isinstance(a, np.ndarray) and a.ndim \
+            return "[" + "".join(f"{nested(x)}, " for x in a) + "]" if isinstance(a, np.ndarray) and a.ndim \
                 else _code(a)
 
         shape = "" if cells.ndim else ".reshape(())"
