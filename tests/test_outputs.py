@@ -18,6 +18,7 @@ from sailsim.cli import main
 from sailsim.cli.output import MANIFEST
 from sailsim.io import InputError, scenario_from_dict
 from sailsim.sim.core import Loop
+from sailsim.sim.straight import StraightLoop
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BEAM_REACH = (EXAMPLES / "beam_reach.toml").read_text()
@@ -42,14 +43,15 @@ def rows_of(path: Path) -> list[list[str]]:
 def test_an_interrupted_run_writes_the_rows_computed_before(tmp_path, monkeypatch, capsys):
     """A Ctrl-C in the middle of the integration (raised here from the right-hand side at t = 12 s): exit
     130, one line, and the trajectory up to there on disk with the resolved scenario."""
-    derivative = Loop.derivative
+    for loop in (Loop, StraightLoop):  # the generic and the straight-line code of the scipy path
+        derivative = loop.derivative
 
-    def interrupted(self, t, y, hold):
-        if t > 12.0:
-            raise KeyboardInterrupt
-        return derivative(self, t, y, hold)
+        def interrupted(self, t, y, hold, derivative=derivative):
+            if t > 12.0:
+                raise KeyboardInterrupt
+            return derivative(self, t, y, hold)
 
-    monkeypatch.setattr(Loop, "derivative", interrupted)
+        monkeypatch.setattr(loop, "derivative", interrupted)
     scenario = short_reach(tmp_path, t_final=60.0)
     assert main(["simulate", str(scenario), "--out", str(tmp_path / "out")]) == 130
     err = capsys.readouterr().err.strip()

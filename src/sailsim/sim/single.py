@@ -27,12 +27,16 @@ from ..presets import complete_six_dof
 from ..scenario import SOLVER_METHODS
 from . import jax_single, watch
 from .core import EVENTS, Loop, event_message
-from .straight import StraightLoop
 from .result import Result, trajectory_columns
+from .straight import NAMESPACE, StraightLoop, compiled
 
 __all__ = ["Run", "simulate", "output_times", "initial_plant_state"]
 
 _SOLVERS = {name: getattr(scipy.integrate, name) for name in SOLVER_METHODS}
+
+# the watch of every accepted RK45 step, through straight-line code
+_H_RHO = compiled(lambda h, K, y_old, y_new: watch.h_rho(h, K, y_old, y_new, NAMESPACE))
+_WATCH = compiled(lambda run, counts, t, h, tries, hr: watch.watch(counts, t, h, tries, hr, run, NAMESPACE))
 
 
 def output_times(t_final: float, output_dt: float) -> np.ndarray:
@@ -285,8 +289,8 @@ class Run:
             return False
         if isinstance(solver, scipy.integrate.RK45):
             h = solver.h_previous
-            hr = float(watch.h_rho(h, solver.K, solver.y_old, solver.y))
-            counts, verdict = watch.watch(self.watched, t, h, self.steps, hr, self.limits)
+            hr = float(_H_RHO(h, solver.K, solver.y_old, solver.y))
+            counts, verdict = _WATCH(self.limits, self.watched, t, h, self.steps, hr)
             self.watched = counts
             if verdict:
                 self.success, self.event = False, watch.EVENTS[int(verdict)]

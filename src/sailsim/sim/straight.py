@@ -27,7 +27,7 @@ import numpy as np
 from ..control.interface import Command, check_command
 from .core import flow_at
 
-__all__ = ["TraceError", "SymArray", "straight", "StraightLoop"]
+__all__ = ["TraceError", "SymArray", "NAMESPACE", "straight", "compiled", "StraightLoop"]
 
 
 class TraceError(TypeError):
@@ -183,6 +183,16 @@ def _apply(ufunc, *operands) -> SymArray:
     return _wrap(ufunc(*map(_cells, operands)))
 
 
+def _matmul(a, b) -> SymArray:
+    """``a @ b`` as sums of products, in the order of the shared axis (BLAS may add in another order)."""
+    a, b = np.asarray(_cells(a)), np.asarray(_cells(b))
+    if b.ndim == 1:
+        return _wrap(_ADD.reduce(_MUL(a, b), axis=-1))
+    if a.ndim == 1:
+        return _wrap(_ADD.reduce(_MUL(a[:, None], b), axis=-2))
+    return _wrap(_ADD.reduce(_MUL(a[..., :, :, None], b[..., None, :, :]), axis=-2))
+
+
 class SymArray:
     """An array of recorded values (and constants), as the kernels see it: the arithmetic, comparison and
     indexing of an array; its namespace (:data:`NAMESPACE`) has the functions the kernels call.  A value
@@ -240,6 +250,8 @@ class SymArray:
     __and__ = __rand__ = lambda self, other: _apply(_AND, self, other)  # noqa: E731
     __or__ = __ror__ = lambda self, other: _apply(_OR, self, other)  # noqa: E731
     __xor__ = __rxor__ = lambda self, other: _apply(_XOR, self, other)  # noqa: E731
+    __matmul__ = lambda self, other: _matmul(self, other)  # noqa: E731
+    __rmatmul__ = lambda self, other: _matmul(other, self)  # noqa: E731
     __neg__ = lambda self: _apply(_NEG, self)  # noqa: E731
     __pos__ = lambda self: self  # noqa: E731
     __abs__ = lambda self: _apply(_ABS, self)  # noqa: E731
@@ -375,7 +387,8 @@ class _Namespace:
 
 
 def _unary(name: str):
-    ufunc, fold = _UNARY[name], getattr(np, {"asin": "arcsin", "acos": "arccos", "atan": "arctan"}.get(name, name))
+    fold = getattr(np, {"asin": "arcsin", "acos": "arccos", "atan": "arctan"}.get(name, name))
+    ufunc = _UNARY[name]
     return staticmethod(lambda x: _apply(ufunc, x) if _traced(x) else fold(x))
 
 
@@ -442,8 +455,9 @@ def _symbolic(tree, names: list):
 
 def _result(tree, constants: dict) -> str:
     """The source of an expression that builds the output ``tree`` from the recorded values: each array
-    of its cells (bool where all are bools, int64 where all are integers or bools), tuples, named tuples, lists and dicts rebuilt, other
-    leaves constants of the function (named in ``constants``, copied at each call)."""
+    of its cells (bool where all are bools, int64 where all are integers or bools), tuples, named tuples,
+    lists and dicts rebuilt, other leaves constants of the function (named in ``constants``, copied at each
+    call)."""
     if type(tree) is SymArray:
         cells = tree.cells
         kinds = {_kind(c) for c in cells.flat}
@@ -501,13 +515,17 @@ def straight(function, *args):
     del _TAPE[:]
     constants: dict = {}
     try:
-        source = _source(names, _result(function(*symbolic), constants))
+        with np.errstate(all="ignore"):  # NumPy's warnings on the constants
+            source = _source(names, _result(function(*symbolic), constants))
     finally:
         del _TAPE[:]
-    namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool, "_int": np.int64,
-                 "_copy": copy.copy}
+    namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool,
+                 "_int": np.int64, "_copy": copy.copy}
     exec(compile(source, "<sailsim straight-line loop>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace["straight"]
+
+
+_NOT_YET = object()
 
 
 class _Compiled:
@@ -517,7 +535,7 @@ class _Compiled:
 
     def __init__(self, function):
         self.function, self.cache = function, {}
-        self.first = (None, None, None)  # the last first argument, its numbers and structure
+        self.first = (_NOT_YET, [], ())  # the last first argument, its numbers and structure
 
     def __call__(self, first, *args):
         if first is not self.first[0]:
@@ -546,6 +564,19 @@ class _Compiled:
             return function(values)
         except (ArithmeticError, ValueError):  # NumPy would give an infinity or a NaN here
             return None
+
+
+def compiled(function):
+    """``function`` (pure, of trees of arrays and numbers) through straight-line code where it traces and the
+    numbers stay within float arithmetic, else itself: the same results (to an ulp of the elementary
+    functions).  Its first argument is flattened once per object (the same for most calls)."""
+    fast = _Compiled(function)
+
+    def call(*args):
+        out = fast(*args)
+        return function(*args) if out is None else out
+
+    return call
 
 
 class StraightLoop:
@@ -604,7 +635,8 @@ class StraightLoop:
         return out
 
     def sample(self, t, y, hold):
-        """``(y, hold)`` after the controller's sample at ``t`` (s), as :meth:`sailsim.sim.core.Loop.sample`."""
+        """``(y, hold)`` after the controller's sample at ``t`` (s), as
+        :meth:`sailsim.sim.core.Loop.sample`."""
         out = self._sample(hold, t, y, *self._velocities(t))
         if out is None:
             return self.loop.sample(t, y, hold)

@@ -1,0 +1,147 @@
+"""The straight-line code of one boat's loop (sailsim.sim.straight) computes what the generic code does."""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sailsim.control import Command
+from sailsim.io import load_scenario
+from sailsim.physics.frames import namespace
+from sailsim.sim import simulate
+from sailsim.sim.single import Run
+from sailsim.sim.straight import StraightLoop, TraceError, _Compiled, straight
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+SCENARIOS = ["step_response", "upwind_beat", "gusty_course", "triangle", "beam_reach"]
+
+
+def numpy_run(name, **changes):
+    scenario = load_scenario(EXAMPLES / f"{name}.toml")
+    solver = dataclasses.replace(scenario.solver, engine="numpy")
+    return dataclasses.replace(scenario, solver=solver, **changes)
+
+
+def elementary(x, n):
+    """Every kind of operation the kernels use, on an array ``x`` and an integer array ``n``."""
+    xp = namespace(x)
+    clipped = xp.clip(x, -1.0, 1.0)
+    return {
+        "arithmetic": (x + 1.5) * x - x / 3.0 + x**2 - 2.0**x + x % 0.7,
+        "functions": xp.sqrt(xp.abs(x)) + xp.sin(x) * xp.cos(x) + xp.atan2(x, 1.0 - x) + xp.asin(clipped)
+        + xp.hypot(x, 2.0) + xp.copysign(1.0, x) + xp.exp(clipped) + xp.tanh(x),
+        "nan_wins": xp.maximum(x, xp.where(x > 0.5, xp.nan, 0.0)) + xp.minimum(x, 0.2),
+        "masks": (x > 0.0) & ~(x > 1.0) | (x == 0.25),
+        "counts": xp.count_nonzero(x[:, None] >= xp.asarray([[-1.0, 0.0, 1.0]]), axis=-1) + n % 3,
+        "sum": xp.sum(xp.stack([x, -x, 2.0 * x], axis=1), axis=1),
+        "cast": xp.astype(x > 0.0, xp.float64) + xp.astype(n, xp.float64),
+        "shapes": xp.concat([x[:, None], xp.broadcast_to(x[:1], x.shape)[:, None]], axis=1).T,
+        "matmul": x[:3] @ xp.stack([x[:3], x[3:]], axis=1) + xp.stack([x[:2], x[2:4]]) @ x[4:],
+    }
+
+
+def same(out: dict, expected: dict) -> None:
+    """IEEE arithmetic gives NumPy's numbers bit for bit; the C library's elementary functions may differ
+    from NumPy's by an ulp or two, BLAS's products add in their own order."""
+    assert out.keys() == expected.keys()
+    for name, value in expected.items():
+        assert out[name].dtype == value.dtype, name
+        assert out[name].shape == value.shape, name
+        if name in ("functions", "matmul"):
+            np.testing.assert_array_max_ulp(out[name], value, maxulp=4)
+        else:
+            np.testing.assert_array_equal(out[name], value, err_msg=name)
+
+
+def test_the_straight_line_code_computes_the_numpy_numbers_operation_by_operation():
+    x = np.array([-2.5, -0.3, 0.0, 0.25, 0.7, 3.0])
+    n = np.array([1, 2, 3, 4, 5, 6])
+    function = straight(elementary, x, n)
+    same(function([*x.tolist(), *n.tolist()]), elementary(x, n))
+
+
+def test_other_numbers_need_no_new_trace_and_give_their_own_results():
+    compiled = _Compiled(lambda _, x, n: elementary(x, n))
+    for seed in range(3):
+        x = np.random.default_rng(seed).normal(size=6)
+        n = np.arange(6) + seed
+        same(compiled(None, x, n), elementary(x, n))
+    assert len(compiled.cache) == 1
+
+
+def test_a_value_leaving_float_arithmetic_falls_back_and_python_control_flow_does_not_trace():
+    compiled = _Compiled(lambda _, x: 1.0 / x)
+    assert compiled(None, np.array([2.0]))[0] == 0.5
+    assert compiled(None, np.array([0.0])) is None  # NumPy's inf: the caller runs the generic code
+    branching = _Compiled(lambda _, x: x if x > 0 else -x)
+    assert branching(None, np.array([2.0])) is None
+    with pytest.raises(TraceError):
+        straight(lambda x: float(x), np.array([1.0]))
+
+
+def close(a, b, message=""):
+    """Equal to rounding: the elementary functions may differ by an ulp, the sums after them a little more."""
+    np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13, err_msg=message)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_the_derivative_rows_and_samples_of_every_example_are_the_generic_ones(name):
+    run = Run(numpy_run(name))
+    loop, fast = run.loop, run.straight
+    assert isinstance(fast, StraightLoop)
+    rng = np.random.default_rng(7)
+    for t in (0.0, 13.3, 61.7):
+        y = run.y.copy()
+        y[0, :6] += rng.normal(scale=[20.0, 20.0, 1.0, 0.5, 0.2, 0.1])
+        close(fast.derivative(t, y, run.hold), loop.derivative(t, y, run.hold))
+        plant, angles, outputs = fast.row(t, y, run.hold)
+        plant0, angles0, outputs0 = loop.row(t, y, run.hold)
+        close(angles, angles0)
+        assert outputs.keys() == outputs0.keys()
+        for key in outputs:
+            close(outputs[key], outputs0[key], key)
+        y1, hold1 = fast.sample(t, y, run.hold)
+        y0, hold0 = loop.sample(t, y, run.hold)
+        close(y1, y0)
+        close(fast.derivative(t, y1, hold1), loop.derivative(t, y0, hold0))
+    assert all(entry is not False for entry in fast._rates.cache.values())
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_a_run_through_the_straight_line_code_is_the_generic_run(name):
+    scenario = numpy_run(name, t_final=min(load_scenario(EXAMPLES / f"{name}.toml").t_final, 120.0))
+    generic = Run(scenario)
+    generic.straight = generic.loop  # the loop's own methods
+    generic.advance(scenario.t_final)
+    expected, result = generic.result(), simulate(scenario)
+    assert result.success and expected.success
+    for column in expected.names:
+        np.testing.assert_allclose(result[column], expected[column], rtol=1e-9, atol=1e-9, err_msg=column)
+
+
+class BranchingHeading:
+    """A PD heading hold with a Python ``if`` on the heading error: it cannot trace."""
+
+    period = None
+
+    def init(self, observation):
+        return np.zeros((1, 0)), None
+
+    def flow(self, state, t, observation):
+        error = float(observation.psi[0]) - math.pi / 4
+        rudder = 0.5 * error if abs(error) < 1.0 else math.copysign(0.5, error)
+        return state[0], Command(-0.8, rudder + 0.5 * observation.r)
+
+
+def test_a_controller_that_does_not_trace_runs_on_the_generic_code():
+    scenario = numpy_run("step_response", t_final=30.0)
+    result = simulate(scenario, controller=BranchingHeading())
+    generic = Run(scenario, BranchingHeading())
+    generic.straight = generic.loop
+    generic.advance(scenario.t_final)
+    np.testing.assert_array_equal(result["psi"], generic.result()["psi"])
+    run = Run(scenario, BranchingHeading())
+    run.advance(1.0)
+    assert list(run.straight._rates.cache.values()) == [False]
