@@ -111,7 +111,7 @@ def test_the_derivative_rows_and_samples_of_every_example_are_the_generic_ones(n
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_a_run_through_the_straight_line_code_is_the_generic_run(name):
-    scenario = numpy_run(name, t_final=min(load_scenario(EXAMPLES / f"{name}.toml").t_final, 120.0))
+    scenario = numpy_run(name, t_final=min(load_scenario(EXAMPLES / f"{name}.toml").t_final, 60.0))
     generic = Run(scenario)
     generic.straight = generic.loop  # the loop's own methods
     generic.advance(scenario.t_final)

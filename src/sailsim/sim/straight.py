@@ -19,6 +19,7 @@ overflow: NumPy would give an infinity or a NaN), the caller runs the generic co
 
 from __future__ import annotations
 
+import bisect
 import copy
 import math
 
@@ -44,6 +45,7 @@ class _Var:
 
 
 _TAPE: list = []  # the operations being recorded: (name, expression, names it reads)
+_TABLES: dict = {}  # the constant tables the recorded operations read, by name
 
 
 def _code(x) -> str:
@@ -145,6 +147,7 @@ def _where_element(condition, a, b):
 
 
 _WHERE = np.frompyfunc(_where_element, 3, 1)
+_BETTER = _element("{0} > {1} or ({0} != {0} and {1} == {1})", lambda a, b: a > b or (a != a and b == b), "b")
 _MAXIMUM = _element("{0} if {0} > {1} or {0} != {0} else {1}", np.maximum)  # NaN wins, as in NumPy
 _MINIMUM = _element("{0} if {0} < {1} or {0} != {0} else {1}", np.minimum)
 _UNARY = {name: _element(f"_{name}({{0}})", fold) for name, fold in (
@@ -163,6 +166,7 @@ _NONZERO = _element("1 if {0} else 0", lambda a: int(bool(a)), "i")
 #: What the generated code calls: Python's floats and the C library's functions.
 _GLOBALS = {"inf": math.inf, "nan": math.nan, "_pow": math.pow, "_atan2": math.atan2, "_hypot": math.hypot,
             "_copysign": math.copysign, "_isfinite": math.isfinite, "_isnan": math.isnan,
+            "_bisect_left": bisect.bisect_left, "_bisect_right": bisect.bisect_right,
             **{f"_{name}": getattr(math, name) for name in _UNARY}}
 
 
@@ -181,6 +185,44 @@ def _wrap(result):
 
 def _apply(ufunc, *operands) -> SymArray:
     return _wrap(ufunc(*map(_cells, operands)))
+
+
+def _table(values) -> str:
+    """The name of a constant tuple of ``values`` for the generated code."""
+    name = f"_t{len(_TABLES)}"
+    _TABLES[name] = tuple(float(v) if isinstance(v, (float, np.floating)) else v for v in values)
+    return name
+
+
+def _pick(index, column):
+    """``column[index]`` (a 1-D array of cells) at a recorded or constant integer ``index``."""
+    if type(index) is not _Var:
+        return column[int(index)]
+    if not any(type(c) is _Var for c in column):
+        return _emit("b" if all(_kind(c) == "b" for c in column) else "f", _table(column.tolist()) + "[{0}]",
+                     index)
+    choices = " else ".join(f"{{{k + 1}}} if {{0}} == {k}" for k in range(len(column) - 1))
+    kinds = {_kind(c) for c in column}
+    return _emit("b" if kinds == {"b"} else "f", choices + f" else {{{len(column)}}}", index, *column)
+
+
+def _argmax(row):
+    """The index of the first largest cell of ``row`` (1-D), a NaN the largest (as NumPy's argmax)."""
+    best, index = row[0], 0
+    for k in range(1, len(row)):
+        better = _BETTER(row[k], best)
+        index, best = _WHERE(better, k, index), _WHERE(better, row[k], best)
+    return index
+
+
+def _searchsorted(values: list, side: str):
+    """The element-wise ``searchsorted`` of a constant sorted ``values``: ``bisect`` in the generated code."""
+    name, search = _table(values), getattr(bisect, f"bisect_{side}")
+
+    def element(v):
+        return _emit("i", f"_bisect_{side}({name}, {{0}})", v) if type(v) is _Var else search(values, v)
+
+    return np.frompyfunc(element, 1, 1)
 
 
 def _matmul(a, b) -> SymArray:
@@ -269,6 +311,11 @@ def _traced(*arrays) -> bool:
     return any(type(a) is SymArray for a in arrays)
 
 
+def _empty(x: SymArray, axis) -> bool:
+    """Whether a reduction of ``x`` along ``axis`` (all of it for None) adds nothing: then zeros."""
+    return x.size == 0 if axis is None else x.shape[axis] == 0
+
+
 class _Namespace:
     """The array namespace of :class:`SymArray`: what the kernels call, element-wise ops recorded, shape ops
     on the arrays of cells; an operand that holds no recorded value is left to NumPy."""
@@ -333,15 +380,63 @@ class _Namespace:
 
     @staticmethod
     def sum(x, axis=None):
-        if not _traced(x):
-            return np.sum(x, axis=axis)
+        if not _traced(x) or _empty(x, axis):
+            return np.sum(np.zeros(x.shape) if _traced(x) else x, axis=axis)
         return _wrap(_ADD.reduce(x.cells, axis=axis))
 
     @staticmethod
     def count_nonzero(x, axis=None):
-        if not _traced(x):
-            return np.count_nonzero(x, axis=axis)
+        if not _traced(x) or _empty(x, axis):
+            return np.count_nonzero(np.zeros(x.shape) if _traced(x) else x, axis=axis)
         return _wrap(_ADD.reduce(_NONZERO(x.cells), axis=axis))
+
+    @staticmethod
+    def searchsorted(a, v, side="left"):
+        if not _traced(a, v):
+            return np.searchsorted(a, v, side=side)
+        if _traced(a) or np.ndim(a) != 1:
+            raise TraceError("searchsorted in a traced or many-dimensional array")
+        return _apply(_searchsorted(np.asarray(a, dtype=float).tolist(), side), v)
+
+    @staticmethod
+    def take(x, indices, axis=None):
+        """``x``'s entries at ``indices`` along ``axis`` (flattened for None), as NumPy's take."""
+        if not _traced(x, indices):
+            return np.take(x, indices, axis=axis)
+        cells = np.asarray(_cells(x)).ravel() if axis is None else np.asarray(_cells(x))
+        axis = 0 if axis is None else axis % cells.ndim
+        along = np.moveaxis(cells, axis, -1)
+        index = np.asarray(_cells(indices))
+        out = np.empty(along.shape[:-1] + index.shape, dtype=object)
+        for position in np.ndindex(along.shape[:-1]):
+            for at in np.ndindex(index.shape):
+                out[position + at] = _pick(index[at], along[position])
+        return _wrap(np.moveaxis(out, tuple(range(along.ndim - 1, out.ndim)),
+                                 tuple(range(axis, axis + index.ndim))))
+
+    @staticmethod
+    def take_along_axis(x, indices, axis):
+        if not _traced(x, indices):
+            return np.take_along_axis(x, indices, axis=axis)
+        cells, index = np.asarray(_cells(x)), np.asarray(_cells(indices))
+        along, index = np.moveaxis(cells, axis, -1), np.moveaxis(index, axis, -1)
+        shape = np.broadcast_shapes(along.shape[:-1], index.shape[:-1])
+        along = np.broadcast_to(along, shape + along.shape[-1:])
+        index = np.broadcast_to(index, shape + index.shape[-1:])
+        out = np.empty(index.shape, dtype=object)
+        for position in np.ndindex(index.shape):
+            out[position] = _pick(index[position], along[position[:-1]])
+        return _wrap(np.moveaxis(out, -1, axis))
+
+    @staticmethod
+    def argmax(x, axis=None):
+        if not _traced(x):
+            return np.argmax(x, axis=axis)
+        cells = x.cells.ravel() if axis is None else np.moveaxis(x.cells, axis, -1)
+        out = np.empty(cells.shape[:-1], dtype=object)
+        for position in np.ndindex(out.shape):
+            out[position] = _argmax(cells[position])
+        return _wrap(out)
 
     @staticmethod
     def where(condition, a, b):
@@ -513,12 +608,15 @@ def straight(function, *args):
     names: list = []
     symbolic = [_symbolic(a, names) for a in args]
     del _TAPE[:]
+    _TABLES.clear()
     constants: dict = {}
     try:
         with np.errstate(all="ignore"):  # NumPy's warnings on the constants
             source = _source(names, _result(function(*symbolic), constants))
+        constants.update(_TABLES)
     finally:
         del _TAPE[:]
+        _TABLES.clear()
     namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool,
                  "_int": np.int64, "_copy": copy.copy}
     exec(compile(source, "<sailsim straight-line loop>", "exec"), namespace)  # noqa: S102 - our own code

@@ -91,7 +91,8 @@ def interpolate(alpha, x, columns):
         index = row * (count - 1) + xp.clip(local - row * count, 0, count - 2)
     else:
         index = xp.clip(xp.searchsorted(x, alpha, side="right") - 1, 0, count - 2)
-    return _evaluate(alpha, xp.reshape(_pieces(x, columns), (-1, 2 + 4 * len(columns)))[index], len(columns))
+    pieces = xp.reshape(_pieces(x, columns), (-1, 2 + 4 * len(columns)))
+    return _evaluate(alpha, xp.take(pieces, index, axis=0), len(columns))
 
 
 @by_identity(maxsize=32)
