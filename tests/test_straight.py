@@ -39,6 +39,11 @@ def elementary(x, n):
         "cast": xp.astype(x > 0.0, xp.float64) + xp.astype(n, xp.float64),
         "shapes": xp.concat([x[:, None], xp.broadcast_to(x[:1], x.shape)[:, None]], axis=1).T,
         "matmul": x[:3] @ xp.stack([x[:3], x[3:]], axis=1) + xp.stack([x[:2], x[2:4]]) @ x[4:],
+        "gathers": xp.take(xp.asarray([[0.5, 1.5], [2.5, 3.5], [4.5, 5.5]]),
+                           xp.clip(xp.searchsorted(xp.asarray([-1.0, 0.0, 1.0]), x, side="right") - 1, 0, 2),
+                           axis=0),
+        "argmax": xp.argmax(xp.stack([x, -x, x * x, xp.where(x > 2.0, xp.nan, 0.0)], axis=1), axis=-1),
+        "along": xp.take_along_axis(xp.stack([x, -x], axis=1), xp.astype(x > 0, xp.int64)[:, None], axis=-1),
     }
 
 
