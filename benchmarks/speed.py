@@ -1,7 +1,8 @@
 """Where users wait: ``python benchmarks/speed.py`` prints each row beside its baseline, measured in this run.
 
 - one boat, the Fig. 4 closed loop (``examples/step_response.toml``, RK45 at the paper's tolerances, the
-  continuous controller): the NumPy engine and the compiled JAX engine (its first call, compile included,
+  continuous controller): the NumPy engine (its straight-line code, :mod:`sailsim.sim.straight`, beside
+  the generic array code it replaces) and the compiled JAX engine (its first call, compile included,
   apart), simulated seconds per wall second;
 - a 900 s mission (``examples/upwind_beat.toml`` run for 900 s), the same two engines;
 - the batched NumPy engine at N = 10,000 (RK4, dt = 0.05 s, the heading controller sampled every step)
@@ -35,6 +36,7 @@ from sailsim.control import scenario_controller  # noqa: E402
 from sailsim.io import load_scenario  # noqa: E402
 from sailsim.physics.frames import wind_velocity  # noqa: E402
 from sailsim.sim import simulate, simulate_batch  # noqa: E402
+from sailsim.sim.single import Run  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 HAVE_JAX = importlib.util.find_spec("jax") is not None
@@ -54,9 +56,18 @@ def on(engine: str, scenario):
     return dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine=engine))
 
 
+def generic(scenario) -> None:
+    """The NumPy path as it was before its straight-line code: the loop's generic array code."""
+    run = Run(on("numpy", scenario))
+    run.straight = run.loop
+    run.advance(scenario.t_final)
+
+
 def one_boat(rows: list, name: str, scenario) -> None:
     numpy = wall(lambda: simulate(on("numpy", scenario)), 2)
-    cells = [f"{scenario.t_final / numpy:,.0f} simulated s / s ({numpy:.2f} s)"]
+    before = wall(lambda: generic(scenario))
+    cells = [f"{scenario.t_final / numpy:,.0f} simulated s / s ({numpy:.2f} s); the generic array code "
+             f"{scenario.t_final / before:,.0f} ({before:.2f} s): {before / numpy:.1f}x"]
     if HAVE_JAX:
         first = wall(lambda: simulate(on("jax", scenario)))
         compiled = wall(lambda: simulate(on("jax", scenario)), 3)
