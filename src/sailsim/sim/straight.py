@@ -22,6 +22,7 @@ from __future__ import annotations
 import bisect
 import copy
 import math
+import threading
 
 import numpy as np
 
@@ -46,6 +47,7 @@ class _Var:
 
 _TAPE: list = []  # the operations being recorded: (name, expression, names it reads)
 _TABLES: dict = {}  # the constant tables the recorded operations read, by name
+_RECORDING = threading.Lock()  # one trace at a time (threads of a Dask worker run cases side by side)
 
 
 def _code(x) -> str:
@@ -607,16 +609,17 @@ def straight(function, *args):
     cannot trace."""
     names: list = []
     symbolic = [_symbolic(a, names) for a in args]
-    del _TAPE[:]
-    _TABLES.clear()
     constants: dict = {}
-    try:
-        with np.errstate(all="ignore"):  # NumPy's warnings on the constants
-            source = _source(names, _result(function(*symbolic), constants))
-        constants.update(_TABLES)
-    finally:
+    with _RECORDING:
         del _TAPE[:]
         _TABLES.clear()
+        try:
+            with np.errstate(all="ignore"):  # NumPy's warnings on the constants
+                source = _source(names, _result(function(*symbolic), constants))
+            constants.update(_TABLES)
+        finally:
+            del _TAPE[:]
+            _TABLES.clear()
     namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool,
                  "_int": np.int64, "_copy": copy.copy}
     exec(compile(source, "<sailsim straight-line loop>", "exec"), namespace)  # noqa: S102 - our own code
