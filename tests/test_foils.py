@@ -428,17 +428,21 @@ def test_a_table_sampled_from_11_reproduces_the_papers_polar_and_runs_on_every_e
 
     speeds = {name: scipy_speeds(runs[::2]) for name, runs in cases.items()}
     np.testing.assert_allclose(speeds["table"], speeds["paper"], rtol=5e-3)
+
+    def batched(runs, backend):
+        return simulate_scenarios(runs, dt=0.05, backend=backend, mean_window=10.0, record_every=40)
+
+    # each batched engine's table runs against the paper model's runs on NumPy (JAX's are NumPy's to 1e-8
+    # on the paper model: tests/test_controller_interface.py, tests/test_jax_backend.py)
+    paper = batched(cases["paper"], "numpy")
+    np.testing.assert_allclose(paper.means["speed"][::2], speeds["paper"], rtol=2e-2)
     for backend in ("numpy", "jax"):
         if backend == "jax":
             pytest.importorskip("jax")
-        runs = {
-            name: simulate_scenarios(runs, dt=0.05, backend=backend, mean_window=10.0, record_every=40)
-            for name, runs in cases.items()
-        }
-        np.testing.assert_allclose(runs["table"].means["speed"], runs["paper"].means["speed"], rtol=5e-3)
-        np.testing.assert_allclose(runs["paper"].means["speed"][::2], speeds["paper"], rtol=2e-2)
-        _close(runs["table"].states, runs["paper"].states, runs["paper"].state_names)
-        _close(runs["table"].delta_s, runs["paper"].delta_s, ("delta_s",))
+        table = batched(cases["table"], backend)
+        np.testing.assert_allclose(table.means["speed"], paper.means["speed"], rtol=5e-3)
+        _close(table.states, paper.states, paper.state_names)
+        _close(table.delta_s, paper.delta_s, ("delta_s",))
 
 
 def test_the_steady_polar_with_stall_aware_foils():

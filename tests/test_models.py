@@ -193,9 +193,10 @@ def test_4dof_upright_has_the_3dof_derivatives(rng, env):
 
 
 def test_4dof_tends_to_3dof_as_roll_stiffens():
-    """Scaling the roll restoring arm by k (damping ratio kept), the gap to 3-DOF shrinks like 1/k."""
+    """Scaling the roll restoring arm by k (damping ratio kept), the gap to 3-DOF shrinks like 1/k.  Over
+    30 s: the ratios are those of 60 s runs to 1 %, the last gap 0.99e-3 (1.56e-3 over 60 s)."""
     solver = Solver(method="DOP853", max_step=0.5, rtol=1e-9, atol=1e-11)
-    reference = run("3dof", solver=solver)
+    reference = run("3dof", solver=solver, t_final=30.0)
     errors = []
     h = DEFAULT_BOAT.hull
     for factor in (3.0, 10.0, 30.0):
@@ -204,11 +205,11 @@ def test_4dof_tends_to_3dof_as_roll_stiffens():
             l_phi=h.l_phi * factor,
             rotational_linear=(h.rotational_linear[0] * math.sqrt(factor),) + h.rotational_linear[1:],
         )
-        four = run("4dof", stiff, solver=solver)
+        four = run("4dof", stiff, solver=solver, t_final=30.0)
         errors.append(max(np.max(np.abs(four[n] - reference[n])) for n in ("psi", "u", "v")))
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     assert np.all(ratios > 2.5), errors  # 1/k convergence: ratio 10/3 per step
-    assert errors[-1] < 2e-3
+    assert errors[-1] < 1.3e-3
 
 
 def test_6dof_floats_and_heaves_at_its_hydrostatic_frequency(env):
