@@ -174,9 +174,10 @@ def test_line_following_holds_the_leg_in_a_cross_current():
 
 
 def test_same_seed_same_gusty_run_other_seed_another():
+    """30 s: three gust correlation times (10 s); seed 3's gusts and shifts past 4 times the bounds."""
     def run(seed):
         wind = {"model": "gusty", **WIND_FROM_NORTH, "seed": seed}
-        return simulate(mission_scenario([[100.0, 0.0]], 60.0, wind=wind))
+        return simulate(mission_scenario([[100.0, 0.0]], 30.0, wind=wind))
 
     a, b, c = run(3), run(3), run(4)
     assert all(np.array_equal(a[name], b[name]) for name in a.names)
