@@ -39,12 +39,14 @@ def by_identity(maxsize: int = 32):
 
         @functools.wraps(function)
         def cached(*args):
-            if any(_changeable(a) for a in args):
-                return function(*args)
             key = tuple(a if isinstance(a, (int, float)) else id(a) for a in args)
             entry = cache.get(key)
             if entry is not None and all(x is y or x == y for x, y in zip(entry[0], args)):
-                return entry[1]
+                # cached only when nothing could change (checked below, once); an array made writeable since
+                if not any(type(a) is np.ndarray and a.flags.writeable for a in args):
+                    return entry[1]
+            if any(_changeable(a) for a in args):  # a walk of every tuple's items: only on a miss
+                return function(*args)
             result = function(*args)
             cache[key] = (args, result)
             if len(cache) > maxsize:
