@@ -84,6 +84,11 @@ def test_a_value_leaving_float_arithmetic_falls_back_and_python_control_flow_doe
     assert branching(None, np.array([2.0])) is None
     with pytest.raises(TraceError):
         straight(lambda x: float(x), np.array([1.0]))
+    hashed = _Compiled(lambda _, z: z * np.uint64(0xBF58476D1CE4E5B9))  # NumPy's uint64 wraps around
+    assert hashed(None, np.array([3], dtype=np.uint64)) is None
+    assert hashed(None, np.uint64(3)) is None
+    with pytest.raises(TraceError):
+        straight(lambda z: z ^ np.uint64(7), np.array([3]))
 
 
 def close(a, b, message=""):

@@ -176,6 +176,8 @@ def _cells(x):
     """The object array (or number, or numeric array) an operand stands for."""
     if type(x) is SymArray:
         return x.cells
+    if isinstance(x, np.unsignedinteger) or (isinstance(x, np.ndarray) and x.dtype.kind == "u"):
+        raise TraceError("unsigned integers wrap around, Python's do not")
     if isinstance(x, (np.ndarray, int, float, bool, np.generic)):
         return x
     raise TraceError(f"no straight-line form for an operand of type {type(x).__name__}")
@@ -507,13 +509,15 @@ def _leaves(tree, values: list, key: list) -> None:
         values.append(tree)
         key.append("f")
     elif kind is np.ndarray:
-        if tree.dtype.kind not in "fbiu":
+        if tree.dtype.kind not in "fbi":  # unsigned integers wrap around, Python's do not
             raise TraceError(f"an array of dtype {tree.dtype}")
         values.extend(tree.ravel().tolist())
         key.append((tree.shape, tree.dtype.kind))
     elif tree is None or kind is str:
         key.append(tree)
     elif kind is int or kind is bool or isinstance(tree, np.generic):
+        if isinstance(tree, np.unsignedinteger):
+            raise TraceError("unsigned integers wrap around, Python's do not")
         values.append(tree.item() if isinstance(tree, np.generic) else tree)
         key.append(_kind(tree))
     elif isinstance(tree, (tuple, list)):
