@@ -695,22 +695,19 @@ class StraightLoop:
         traced.check = False  # commands checked on the numbers, below
         self.flows = [callable(v) for v in (loop.wind, loop.current)]
 
-        def rates(hold, t, y, wind, current):
-            traced.wind, traced.current = (w if f else v for w, f, v in
-                                           zip((wind, current), self.flows, (loop.wind, loop.current)))
-            return traced.rates(t, y, hold)
+        def traced_call(method):
+            """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: the wind and
+            current that vary in time are its arguments, the others the loop's own."""
 
-        def row(hold, t, y, wind, current):
-            traced.wind, traced.current = (w if f else v for w, f, v in
-                                           zip((wind, current), self.flows, (loop.wind, loop.current)))
-            return traced.row(t, y, hold)
+            def call(hold, t, y, wind, current):
+                traced.wind, traced.current = (given if varies else own for given, varies, own in
+                                               zip((wind, current), self.flows, (loop.wind, loop.current)))
+                return method(t, y, hold)
 
-        def sample(hold, t, y, wind, current):
-            traced.wind, traced.current = (w if f else v for w, f, v in
-                                           zip((wind, current), self.flows, (loop.wind, loop.current)))
-            return traced.sample(t, y, hold)
+            return call
 
-        self._rates, self._row, self._sample = _Compiled(rates), _Compiled(row), _Compiled(sample)
+        self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
+                                                (traced.rates, traced.row, traced.sample))
 
     def _velocities(self, t):
         """The wind and current at ``t`` where they vary in time (as the kernels take them), else None."""
