@@ -239,6 +239,11 @@ def _matmul(a, b) -> SymArray:
     return _wrap(_ADD.reduce(_MUL(a[..., :, :, None], b[..., None, :, :]), axis=-2))
 
 
+def _binary(ufunc):
+    """A binary operator of :class:`SymArray` and its reflection (``other op self``)."""
+    return (lambda self, other: _apply(ufunc, self, other)), (lambda self, other: _apply(ufunc, other, self))
+
+
 class SymArray:
     """An array of recorded values (and constants), as the kernels see it: the arithmetic, comparison and
     indexing of an array; its namespace (:data:`NAMESPACE`) has the functions the kernels call.  A value
@@ -281,33 +286,24 @@ class SymArray:
 
     __bool__ = __float__ = __int__ = __index__ = __array__ = _refuse
 
-    __add__ = lambda self, other: _apply(_ADD, self, other)  # noqa: E731
-    __radd__ = lambda self, other: _apply(_ADD, other, self)  # noqa: E731
-    __sub__ = lambda self, other: _apply(_SUB, self, other)  # noqa: E731
-    __rsub__ = lambda self, other: _apply(_SUB, other, self)  # noqa: E731
-    __mul__ = lambda self, other: _apply(_MUL, self, other)  # noqa: E731
-    __rmul__ = lambda self, other: _apply(_MUL, other, self)  # noqa: E731
-    __truediv__ = lambda self, other: _apply(_DIV, self, other)  # noqa: E731
-    __rtruediv__ = lambda self, other: _apply(_DIV, other, self)  # noqa: E731
-    __mod__ = lambda self, other: _apply(_MOD, self, other)  # noqa: E731
-    __rmod__ = lambda self, other: _apply(_MOD, other, self)  # noqa: E731
-    __pow__ = lambda self, other: _apply(_POW, self, other)  # noqa: E731
-    __rpow__ = lambda self, other: _apply(_POW, other, self)  # noqa: E731
-    __and__ = __rand__ = lambda self, other: _apply(_AND, self, other)  # noqa: E731
-    __or__ = __ror__ = lambda self, other: _apply(_OR, self, other)  # noqa: E731
-    __xor__ = __rxor__ = lambda self, other: _apply(_XOR, self, other)  # noqa: E731
+    __add__, __radd__ = _binary(_ADD)
+    __sub__, __rsub__ = _binary(_SUB)
+    __mul__, __rmul__ = _binary(_MUL)
+    __truediv__, __rtruediv__ = _binary(_DIV)
+    __mod__, __rmod__ = _binary(_MOD)
+    __pow__, __rpow__ = _binary(_POW)
+    __and__, __rand__ = _binary(_AND)
+    __or__, __ror__ = _binary(_OR)
+    __xor__, __rxor__ = _binary(_XOR)
+    __lt__, __gt__ = _binary(_COMPARE["lt"])  # a < b is b > a reflected
+    __le__, __ge__ = _binary(_COMPARE["le"])
+    __eq__, __ne__ = (_binary(_COMPARE[name])[0] for name in ("eq", "ne"))
     __matmul__ = lambda self, other: _matmul(self, other)  # noqa: E731
     __rmatmul__ = lambda self, other: _matmul(other, self)  # noqa: E731
     __neg__ = lambda self: _apply(_NEG, self)  # noqa: E731
     __pos__ = lambda self: self  # noqa: E731
     __abs__ = lambda self: _apply(_ABS, self)  # noqa: E731
     __invert__ = lambda self: _apply(_INVERT, self)  # noqa: E731
-    __lt__ = lambda self, other: _apply(_COMPARE["lt"], self, other)  # noqa: E731
-    __le__ = lambda self, other: _apply(_COMPARE["le"], self, other)  # noqa: E731
-    __gt__ = lambda self, other: _apply(_COMPARE["gt"], self, other)  # noqa: E731
-    __ge__ = lambda self, other: _apply(_COMPARE["ge"], self, other)  # noqa: E731
-    __eq__ = lambda self, other: _apply(_COMPARE["eq"], self, other)  # noqa: E731
-    __ne__ = lambda self, other: _apply(_COMPARE["ne"], self, other)  # noqa: E731
     __hash__ = object.__hash__
 
 
@@ -443,56 +439,25 @@ class _Namespace:
         return _wrap(out)
 
     @staticmethod
-    def where(condition, a, b):
-        return _apply(_WHERE, condition, a, b) if _traced(condition, a, b) else np.where(condition, a, b)
-
-    @staticmethod
-    def maximum(a, b):
-        return _apply(_MAXIMUM, a, b) if _traced(a, b) else np.maximum(a, b)
-
-    @staticmethod
-    def minimum(a, b):
-        return _apply(_MINIMUM, a, b) if _traced(a, b) else np.minimum(a, b)
-
-    @staticmethod
     def clip(x, low, high):
         if not _traced(x, low, high):
             return np.clip(x, low, high)
         return _apply(_MINIMUM, _apply(_MAXIMUM, x, low), high)
 
-    @staticmethod
-    def abs(x):
-        return _apply(_ABS, x) if _traced(x) else np.abs(x)
 
-    @staticmethod
-    def atan2(y, x):
-        return _apply(_ATAN2, y, x) if _traced(y, x) else np.atan2(y, x)
-
-    @staticmethod
-    def hypot(a, b):
-        return _apply(_HYPOT, a, b) if _traced(a, b) else np.hypot(a, b)
-
-    @staticmethod
-    def copysign(a, b):
-        return _apply(_COPYSIGN, a, b) if _traced(a, b) else np.copysign(a, b)
-
-    @staticmethod
-    def isfinite(x):
-        return _apply(_ISFINITE, x) if _traced(x) else np.isfinite(x)
-
-    @staticmethod
-    def isnan(x):
-        return _apply(_ISNAN, x) if _traced(x) else np.isnan(x)
+def _elementwise(ufunc, fold):
+    """A namespace function: ``ufunc`` recorded where an operand is traced, else NumPy's ``fold``."""
+    return staticmethod(lambda *operands: _apply(ufunc, *operands) if _traced(*operands) else fold(*operands))
 
 
-def _unary(name: str):
-    fold = getattr(np, {"asin": "arcsin", "acos": "arccos", "atan": "arctan"}.get(name, name))
-    ufunc = _UNARY[name]
-    return staticmethod(lambda x: _apply(ufunc, x) if _traced(x) else fold(x))
-
-
-for _name in _UNARY:
-    setattr(_Namespace, _name, _unary(_name))
+for _name, _ufunc, _fold in (
+        ("where", _WHERE, np.where), ("maximum", _MAXIMUM, np.maximum), ("minimum", _MINIMUM, np.minimum),
+        ("abs", _ABS, np.abs), ("atan2", _ATAN2, np.atan2), ("hypot", _HYPOT, np.hypot),
+        ("copysign", _COPYSIGN, np.copysign), ("isfinite", _ISFINITE, np.isfinite),
+        ("isnan", _ISNAN, np.isnan),
+        *((name, ufunc, getattr(np, {"asin": "arcsin", "acos": "arccos", "atan": "arctan"}.get(name, name)))
+          for name, ufunc in _UNARY.items())):
+    setattr(_Namespace, _name, _elementwise(_ufunc, _fold))
 
 #: The namespace of :class:`SymArray` (:func:`sailsim.physics.frames.namespace` finds it on the arrays).
 NAMESPACE = _Namespace()
