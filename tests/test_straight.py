@@ -155,3 +155,30 @@ def test_a_controller_that_does_not_trace_runs_on_the_generic_code():
     run = Run(scenario, BranchingHeading())
     run.advance(1.0)
     assert list(run.straight._rates.cache.values()) == [False]
+
+
+@pytest.mark.parametrize("sampling", [10.0, "continuous"])
+def test_one_boat_of_the_batched_numpy_engine_runs_straight_with_the_batch_numbers(sampling, monkeypatch):
+    """N = 1 goes through the straight-line code, N = 2 through the generic array code: the same run."""
+    from sailsim.control import scenario_controller
+    from sailsim.physics.frames import wind_velocity
+    from sailsim.sim import simulate_batch
+
+    evaluations = []
+    derivative = StraightLoop.derivative
+
+    def counted(self, t, y, hold):
+        evaluations.append(self._rates(hold, t, y, None, None) is not None)  # the straight-line code ran
+        return derivative(self, t, y, hold)
+
+    monkeypatch.setattr(StraightLoop, "derivative", counted)
+    case = numpy_run("step_response")
+    control = dataclasses.replace(case.control, sampling=sampling)
+    controller = scenario_controller(control, None, case.boat, case.environment)
+    state0 = np.array([[0.0, 0.0, math.pi / 2, 1.0, 0.0, 0.0]])
+    runs = [simulate_batch("3dof", case.boat, np.repeat(state0, count, axis=0), t_final=60.0, dt=0.05,
+                           wind=wind_velocity(case.wind.speed, np.full(count, case.wind.direction)),
+                           controller=controller, record_every=20) for count in (1, 2)]
+    assert len(evaluations) == 4 * 1200 and all(evaluations)  # RK4: 4 a step, N = 1 only
+    close(runs[0].states[:, 0], runs[1].states[:, 0])
+    close(runs[0].delta_r[:, 0], runs[1].delta_r[:, 0])

@@ -43,6 +43,7 @@ from .core import Loop, at, flow_at
 from .diagnostics import DIAGNOSTICS, diagnostics
 from .heap import keep_freed_memory
 from .result import Result, trajectory_columns
+from .straight import StraightLoop
 
 __all__ = ["METHODS", "BatchResult", "stack_dataclasses", "stack_boats", "broadcast_boat", "rk_step",
            "simulate_batch"]
@@ -271,9 +272,15 @@ class _Engine(Loop):
         return xp.where(bad & xp.isnan(bad_time), t, bad_time)
 
     def advance(self, y, hold, failed, t_failed, t_new):
-        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state."""
+        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state (one
+        boat in NumPy: through the straight-line code of :mod:`sailsim.sim.straight`)."""
         xp = namespace(y)
-        new = rk_step(lambda s, z: self.derivative(s, z, hold), t_new - self.dt, y, self.dt, self.method)
+        derivative = self.derivative
+        if xp is np and self.count == 1:
+            if "straight" not in self.__dict__:
+                self.straight = StraightLoop(self)
+            derivative = self.straight.derivative
+        new = rk_step(lambda s, z: derivative(s, z, hold), t_new - self.dt, y, self.dt, self.method)
         bad = ~xp.all(xp.isfinite(new), axis=1) & ~failed
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)

@@ -23,6 +23,7 @@ import bisect
 import copy
 import math
 import threading
+from collections import OrderedDict
 
 import numpy as np
 
@@ -649,6 +650,27 @@ def compiled(function):
     return call
 
 
+_SHARED: OrderedDict = OrderedDict()  # derivatives by what they read: key -> (its objects, _Compiled)
+
+
+def _shared(loop, rates: _Compiled) -> _Compiled:
+    """The straight-line derivative of an earlier loop that computes what ``loop``'s does (the same model,
+    boat, environment and actuators by identity, the same force and constant wind and current; a discrete
+    controller, which the derivative does not read), else ``rates``, kept for the loops to come: a
+    learning environment builds a loop for every action, with the same boat."""
+    objects = (loop.model, loop.boat, loop.environment, loop.actuators)
+    flows = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in (loop.wind, loop.current))
+    key = (*map(id, objects), loop.exact, loop.fixed, flows)  # constant flows (copies of theirs) by value
+    entry = _SHARED.get(key)
+    if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
+        _SHARED.move_to_end(key)
+        return entry[1]
+    _SHARED[key] = (objects, rates)
+    if len(_SHARED) > 16:
+        _SHARED.popitem(last=False)
+    return rates
+
+
 class StraightLoop:
     """The derivative and the rows of one boat's :class:`sailsim.sim.core.Loop` (N = 1) through straight-line
     code (:func:`straight`), the loop's own methods where that cannot run: the same numbers, the same
@@ -673,6 +695,8 @@ class StraightLoop:
 
         self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
                                                 (traced.rates, traced.row, traced.sample))
+        if not loop.continuous:  # the derivative reads no controller: loops alike share its code
+            self._rates = _shared(loop, self._rates)
 
     def _velocities(self, t):
         """The wind and current at ``t`` where they vary in time (as the kernels take them), else None."""
