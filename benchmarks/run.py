@@ -42,6 +42,12 @@ from sailsim.presets import DEFAULT_BOAT
 from sailsim.sim import simulate, simulate_batch, simulate_scenarios
 
 SCENARIO = load_scenario(Path(__file__).resolve().parents[1] / "examples" / "step_response.toml")
+
+
+def on_numpy(scenario):
+    """``scenario`` on the NumPy (scipy) engine: the one-boat rows are ``solve_ivp``'s, not the compiled
+    engine's that ``"auto"`` picks where JAX is installed (``benchmarks/speed.py`` times both)."""
+    return dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="numpy"))
 DT = 0.05
 #: Boats -> simulated seconds of the batched runs.
 SIZES = {1: 100.0, 100: 100.0, 1_000: 20.0, 10_000: 5.0, 100_000: 1.0}
@@ -78,7 +84,7 @@ def main() -> None:
     figures: dict[str, float] = {}
     rows: list[tuple[str, str, str]] = []
 
-    single = best(lambda: simulate(SCENARIO), 3)
+    single = best(lambda: simulate(on_numpy(SCENARIO)), 3)
     figures["scipy"] = SCENARIO.t_final / single  # simulated s per wall s, one boat
     rows.append((f"single boat, scipy solve_ivp (RK45, rtol 1e-3), {SCENARIO.t_final:g} s closed loop",
                  f"{figures['scipy']:,.0f} simulated s / s ({single:.2f} s wall)", ""))
@@ -116,7 +122,7 @@ def main() -> None:
         wall = best(lambda: simulate_scenarios(cases, dt=DT, backend="jax"), 1)
         cells.append(f"{wall:.2f} s (compile {first - wall:.1f} s)")
     rows.append(("paper-method polar, 108 runs x 300 s, batched", *cells, *[""] * (2 - len(cells))))
-    per_case = best(lambda: [simulate(c) for c in cases[::36]], 1) / 3
+    per_case = best(lambda: [simulate(on_numpy(c)) for c in cases[::36]], 1) / 3
     rows.append(("same polar, one solve_ivp per run (3 timed, x 108)", f"{108 * per_case:.0f} s", ""))
 
     tws, twa = np.linspace(2.0, 11.0, 10), np.radians(np.arange(181.0))
