@@ -125,6 +125,19 @@ def test_a_changed_sweep_or_chunk_size_is_refused_on_resume(tmp_path):
         run_sweep(load_sweep(path), tmp_path / "out")
 
 
+def test_the_default_chunks_are_bigger_in_this_process_than_on_a_cluster(tmp_path):
+    """Few big batches run faster here; several chunks a worker balance a cluster (docs/sweeps.md)."""
+    from sailsim.analysis.sweep import DEFAULT_CHUNK_SIZE, DEFAULT_TASK_CHUNK_SIZE, _start
+
+    sweep = load_sweep(write_sweep(tmp_path, '[[axis]]\nfield = "control.k1"\nvalues = [3.0, 4.0]\n'))
+    for name in ("here", "there"):
+        (tmp_path / name).mkdir()
+    assert _start(sweep, tmp_path / "here", None, None, False)["chunk_size"] == DEFAULT_CHUNK_SIZE == 5000
+    assert _start(sweep, tmp_path / "there", None, None, True)["chunk_size"] == DEFAULT_TASK_CHUNK_SIZE
+    assert DEFAULT_TASK_CHUNK_SIZE == 1000
+    assert _start(sweep, tmp_path / "here", None, None, True)["chunk_size"] == 5000  # resumed: its own
+
+
 @pytest.mark.parametrize(
     "axes, message",
     [

@@ -90,6 +90,7 @@ from ..sim.scenarios import BACKENDS, batch_key, unbatchable
 __all__ = [
     "DEFAULT_DT",
     "DEFAULT_CHUNK_SIZE",
+    "DEFAULT_TASK_CHUNK_SIZE",
     "MAX_AXIS_VALUES",
     "MAX_CASES",
     "SUMMARY_COLUMNS",
@@ -111,8 +112,11 @@ __all__ = [
 
 #: The batched engine's step (s) unless the sweep file sets ``dt``.
 DEFAULT_DT = 0.05
-#: Cases per chunk unless asked otherwise.
-DEFAULT_CHUNK_SIZE = 1000
+#: Cases per chunk unless asked otherwise, in this process: one batch this big runs its boat-steps 1.3
+#: to 1.5 times faster than batches of 1,000 (docs/sweeps.md).
+DEFAULT_CHUNK_SIZE = 5000
+#: ... and on a Dask cluster: several chunks per worker balance the load and lose little with a worker.
+DEFAULT_TASK_CHUNK_SIZE = 1000
 #: The figures of each case, after the swept values.
 SUMMARY_COLUMNS = ("final_speed", "mean_speed", "final_heading_error", "success")
 #: Their units ("1": dimensionless).
@@ -588,9 +592,10 @@ def _check_results(results: Path, out: Path, sweep: Sweep, manifest: dict) -> No
                                      f"and the {expected} rows of the {manifest['chunks_done']} chunks done")
 
 
-def _start(sweep: Sweep, out: Path, chunk_size: int | None, backend: str | None) -> dict:
+def _start(sweep: Sweep, out: Path, chunk_size: int | None, backend: str | None, scheduled: bool) -> dict:
     """The manifest to go on from: the stored one (checked against this sweep and ``results.csv``) or a new
-    one, with ``results.csv`` truncated to its rows or started with its header."""
+    one (its chunks of the default size for a run here or, ``scheduled``, on a cluster), with
+    ``results.csv`` truncated to its rows or started with its header."""
     manifest_path, results = out / "sweep.json", out / "results.csv"
     if manifest_path.exists():
         manifest = _read_manifest(out, sweep)
@@ -608,7 +613,8 @@ def _start(sweep: Sweep, out: Path, chunk_size: int | None, backend: str | None)
     header = _csv([_header(sweep)])
     results.write_bytes(header)
     manifest = {"sweep": str(sweep.path), "digest": sweep.digest, "cases": len(sweep),
-                "chunk_size": chunk_size or DEFAULT_CHUNK_SIZE, "backend": backend or "numpy", "dt": sweep.dt,
+                "chunk_size": chunk_size or (DEFAULT_TASK_CHUNK_SIZE if scheduled else DEFAULT_CHUNK_SIZE),
+                "backend": backend or "numpy", "dt": sweep.dt,
                 "chunks_done": 0, "results_bytes": len(header), "failed_chunks": []}
     _write_json(manifest_path, manifest)
     return manifest
@@ -650,7 +656,8 @@ def run_sweep(sweep: Sweep, out: str | Path, *, chunk_size: int | None = None, b
               formats: tuple[str, ...] = ()) -> SweepReport:
     """Run ``sweep`` into the directory ``out`` (module docstring), resuming a run found there.
 
-    ``chunk_size`` (cases per chunk, default :data:`DEFAULT_CHUNK_SIZE`) and ``backend`` (``"numpy"``
+    ``chunk_size`` (cases per chunk, default :data:`DEFAULT_CHUNK_SIZE` here and
+    :data:`DEFAULT_TASK_CHUNK_SIZE` with a ``scheduler``) and ``backend`` (``"numpy"``
     or ``"jax"``, default ``"numpy"``) default to those of the run being resumed.  ``progress(done,
     total)`` is called with the number of cases done, at the start and as each chunk finishes.
     ``scheduler``: None (run here), ``"local:N"`` (a Dask ``LocalCluster`` of N worker processes for the
@@ -667,7 +674,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, chunk_size: int | None = None, b
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with _locked(out):
-        manifest = _start(sweep, out, chunk_size, backend)
+        manifest = _start(sweep, out, chunk_size, backend, scheduler is not None)
         size, total = manifest["chunk_size"], len(sweep)
         chunks = math.ceil(total / size)
         skipped = manifest["chunks_done"]

@@ -7,7 +7,7 @@ import importlib.util
 import sys
 
 from ..analysis import sweep_formats
-from ..analysis.sweep import DEFAULT_CHUNK_SIZE, load_sweep, run_sweep
+from ..analysis.sweep import DEFAULT_CHUNK_SIZE, DEFAULT_TASK_CHUNK_SIZE, load_sweep, run_sweep
 from ..analysis.sweep_formats import FORMATS
 from ..io import InputError
 from ..sim.scenarios import BACKENDS
@@ -35,7 +35,8 @@ def add_parser(subparsers) -> None:
         type=int,
         default=None,
         metavar="N",
-        help=f"cases per chunk (default: {DEFAULT_CHUNK_SIZE}, or that of the run being resumed)",
+        help=f"cases per chunk (default: {DEFAULT_CHUNK_SIZE} in this process, {DEFAULT_TASK_CHUNK_SIZE} "
+             "with --scheduler, or that of the run being resumed)",
     )
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="run each chunk as a Dask task: local:N (a LocalCluster of N worker processes "
