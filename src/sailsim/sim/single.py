@@ -58,7 +58,9 @@ class Run:
     in between; the sample instants (the controller's, the sensors') and breakpoints are fixed at the
     start, each call's end is one more cut.  ``scenario`` and ``controller`` as for :func:`simulate`.
     Attributes: ``t`` (s), ``y`` ``(1, m)``, ``hold`` (:class:`sailsim.sim.core.Hold`), ``rows`` so far,
-    ``success`` and ``message``.
+    ``success`` and ``message``; ``straight``, what the NumPy path evaluates the loop with: its straight-line
+    code (:class:`sailsim.sim.straight.StraightLoop`), or the loop itself (the same methods, the generic
+    array code).
     """
 
     def __init__(self, scenario, controller=None):
