@@ -29,7 +29,8 @@ def elementary(x, n):
     xp = namespace(x)
     clipped = xp.clip(x, -1.0, 1.0)
     return {
-        "arithmetic": (x + 1.5) * x - x / 3.0 + x**2 - 2.0**x + x % 0.7,
+        "arithmetic": (x + 1.5) * x - x / 3.0 + x**2 - 2.0**x + x % 0.7 + xp.abs(x) ** 1.5 + x**3,
+        "roots": xp.where(x == 0.0, -0.0, xp.abs(x)) ** 0.5 + xp.where(x == 0.0, 1.0, x) ** -1,
         "functions": xp.sqrt(xp.abs(x)) + xp.sin(x) * xp.cos(x) + xp.atan2(x, 1.0 - x) + xp.asin(clipped)
         + xp.hypot(x, 2.0) + xp.copysign(1.0, x) + xp.exp(clipped) + xp.tanh(x),
         "nan_wins": xp.maximum(x, xp.where(x > 0.5, xp.nan, 0.0)) + xp.minimum(x, 0.2),

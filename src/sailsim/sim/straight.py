@@ -102,8 +102,11 @@ def _arguments(template: str) -> set:
 
 
 def _power(a, b):
-    if type(b) is not _Var and float(b) == 2.0 and type(a) is _Var:
-        return _emit(a.kind, "{0} * {0}", a)
+    """``a ** b`` as NumPy computes it on arrays: squares, square roots and reciprocals by their operations
+    (``(-0.0) ** 0.5`` is -0.0), other powers by ``pow``."""
+    if type(b) is not _Var and type(a) is _Var and float(b) in (2.0, 0.5, -1.0):
+        return _emit("f" if float(b) != 2.0 else a.kind, {2.0: "{0} * {0}", 0.5: "_sqrt({0})",
+                                                           -1.0: "1.0 / {0}"}[float(b)], a)
     if type(a) is not _Var and type(b) is not _Var:
         with np.errstate(all="ignore"):
             return np.power(np.float64(a), np.float64(b))
