@@ -612,14 +612,15 @@ class _Compiled:
         self.first = (_NOT_YET, [], ())  # the last first argument, its numbers and structure
 
     def __call__(self, first, *args):
-        if first is not self.first[0]:
+        memo = self.first  # read once: another thread may replace it (one tuple, replaced whole)
+        if first is not memo[0]:
             flat, structure = [], []
             try:
                 _leaves(first, flat, structure)
             except TraceError:
                 return None
-            self.first = (first, flat, tuple(structure))
-        values, key = list(self.first[1]), [self.first[2]]
+            self.first = memo = (first, flat, tuple(structure))
+        values, key = list(memo[1]), [memo[2]]
         try:
             _leaves(args, values, key)
         except TraceError:
@@ -654,6 +655,7 @@ def compiled(function):
 
 
 _SHARED: OrderedDict = OrderedDict()  # derivatives by what they read: key -> (its objects, _Compiled)
+_SHARING = threading.Lock()
 
 
 def _shared(loop, rates: _Compiled) -> _Compiled:
@@ -664,14 +666,15 @@ def _shared(loop, rates: _Compiled) -> _Compiled:
     objects = (loop.model, loop.boat, loop.environment, loop.actuators)
     flows = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in (loop.wind, loop.current))
     key = (*map(id, objects), loop.exact, loop.fixed, flows)  # constant flows (copies of theirs) by value
-    entry = _SHARED.get(key)
-    if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
-        _SHARED.move_to_end(key)
-        return entry[1]
-    _SHARED[key] = (objects, rates)
-    if len(_SHARED) > 16:
-        _SHARED.popitem(last=False)
-    return rates
+    with _SHARING:
+        entry = _SHARED.get(key)
+        if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
+            _SHARED.move_to_end(key)
+            return entry[1]
+        _SHARED[key] = (objects, rates)
+        if len(_SHARED) > 16:
+            _SHARED.popitem(last=False)
+        return rates
 
 
 class StraightLoop:
