@@ -22,6 +22,7 @@ from __future__ import annotations
 import bisect
 import copy
 import math
+import re
 import threading
 from collections import OrderedDict
 
@@ -558,7 +559,7 @@ def _result(tree, constants: dict) -> str:
 def _source(names: list, result: str) -> str:
     """The straight-line function of the inputs ``names`` (in one list) returning ``result``, the operations
     that feed no output left out."""
-    needed = {name for name in _names(result)}
+    needed = _names(result)
     lines = []
     for name, expression, reads in reversed(_TAPE):
         if name in needed:
@@ -570,8 +571,6 @@ def _source(names: list, result: str) -> str:
 
 def _names(source: str) -> set:
     """The recorded values' names (``v`` and a number) that ``source`` reads."""
-    import re
-
     return set(re.findall(r"\bv[0-9]+\b", source))
 
 
