@@ -183,3 +183,21 @@ def test_one_boat_of_the_batched_numpy_engine_runs_straight_with_the_batch_numbe
     assert len(evaluations) == 4 * 1200 and all(evaluations)  # RK4: 4 a step, N = 1 only
     close(runs[0].states[:, 0], runs[1].states[:, 0])
     close(runs[0].delta_r[:, 0], runs[1].delta_r[:, 0])
+
+
+def test_loops_that_compute_alike_share_their_straight_line_derivative():
+    """A learning environment builds a loop for every action: with a discrete controller (which the
+    derivative does not read) and the same boat, they share one derivative; another boat does not."""
+    from sailsim.control import OpenLoop
+    from sailsim.sim.core import Loop
+
+    case = numpy_run("step_response")
+    wind = np.array([-5.0, 0.0, 0.0])
+
+    def loop(boat, controller):
+        return StraightLoop(Loop("3dof", boat, case.environment, wind, np.zeros(3), controller))
+
+    first = loop(case.boat, OpenLoop(-0.5, 0.0))
+    assert loop(case.boat, OpenLoop(-0.3, 0.1))._rates is first._rates
+    other = dataclasses.replace(case.boat, name="another")
+    assert loop(other, OpenLoop(-0.5, 0.0))._rates is not first._rates

@@ -197,9 +197,13 @@ def _apply(ufunc, *operands) -> SymArray:
 
 
 def _table(values) -> str:
-    """The name of a constant tuple of ``values`` for the generated code."""
-    name = f"_t{len(_TABLES)}"
-    _TABLES[name] = tuple(float(v) if isinstance(v, (float, np.floating)) else v for v in values)
+    """The name of a constant tuple of ``values`` for the generated code (one per table: the foils' tables
+    are gathered at every stage)."""
+    table = tuple(float(v) if isinstance(v, (float, np.floating)) else v for v in values)
+    name = next((name for name, known in _TABLES.items() if known == table), None)
+    if name is None:
+        name = f"_t{len(_TABLES)}"
+        _TABLES[name] = table
     return name
 
 
