@@ -15,6 +15,13 @@ device (a GPU where one is installed).  Wind and current given as functions of `
 traceable too: :class:`sailsim.environment.WindSeries` and :class:`sailsim.environment.SinusoidalCurrent`
 are (named tuples, their arrays become arguments of the compiled run); another function is a constant
 of the compiled code.
+
+Two options of the compiled run only (:func:`simulate_batch_jax`): ``dtype = "float32"`` computes in single
+precision (about 2.5 times the float64 throughput on a CPU: XLA vectorises float32 ``sin`` and ``cos``, not
+float64 ones, which it leaves to libm), and the boats are split across the default backend's devices when
+it has several: JAX gives a CPU one device unless told more (``JAX_NUM_CPU_DEVICES=2`` in the environment,
+read when JAX starts), and XLA runs one device's loop on one core, so on a CPU of k cores
+``JAX_NUM_CPU_DEVICES=k`` is what puts them all to work.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import dataclasses
 import functools
 import math
 import os
+import warnings
 
 import numpy as np
 
@@ -94,7 +102,8 @@ def _build(skeleton, leaves):
 @functools.lru_cache(maxsize=16)
 def _compiled(static: tuple, skeleton):
     """The jitted run for an engine's static attributes and data skeleton
-    (cached: equal shapes compile once)."""
+    (cached: equal shapes compile once).  The state is carried from step to step as its columns, and the
+    run is compiled through :func:`_vectorised`."""
     jax = _jax()
     jnp, lax = jax.numpy, jax.lax
 
@@ -107,7 +116,8 @@ def _compiled(static: tuple, skeleton):
         record_every = engine.record_every or n_steps
 
         def step(carry, k):
-            y, hold, failed, t_failed, sums, bad_time = carry
+            columns, hold, failed, t_failed, sums, bad_time = carry
+            y = jnp.stack(columns, axis=1)
             t = k * dt
             y, failed, t_failed = engine.advance(y, hold, failed, t_failed, t)
             live = k < n_steps
@@ -124,15 +134,15 @@ def _compiled(static: tuple, skeleton):
                 sums = lax.cond(k > n_steps - n_mean,
                                 lambda: tuple(s + v for s, v in zip(sums, engine.summands(t, y, hold))),
                                 lambda: sums)
-            return (y, hold, failed, t_failed, sums, bad_time), None
+            return (_columns(y), hold, failed, t_failed, sums, bad_time), None
 
         def chunk(carry, ks):
             carry, _ = lax.scan(step, carry, ks)
-            return carry, engine.row(ks[-1] * dt, carry[0], carry[1])
+            return carry, engine.row(ks[-1] * dt, jnp.stack(carry[0], axis=1), carry[1])
 
         y, hold = engine.begin(state0)
         count = engine.count
-        carry = (y, hold, jnp.zeros(count, dtype=bool), jnp.full(count, math.nan),
+        carry = (_columns(y), hold, jnp.zeros(count, dtype=bool), jnp.full(count, math.nan),
                  tuple(jnp.zeros(count) for _ in engine.mean_columns),
                  engine.flag_commands(jnp.full((count, 2), math.nan), 0.0, y, hold))
         first = engine.row(0.0, y, hold)
@@ -140,27 +150,244 @@ def _compiled(static: tuple, skeleton):
         steps = jnp.arange(1, n_steps + 1)
         carry, rows = lax.scan(chunk, carry, steps[:n_chunks * record_every].reshape(n_chunks, record_every))
         carry, _ = lax.scan(step, carry, steps[n_chunks * record_every:])
-        y, hold, failed, t_failed, sums, bad_time = carry
+        columns, hold, failed, t_failed, sums, bad_time = carry
         history = jax.tree_util.tree_map(lambda a, b: jnp.concat([a[None], b]), first, rows)
-        return history, engine.row(n_steps * dt, y, hold), sums, failed, t_failed, bad_time
+        return (history, engine.row(n_steps * dt, jnp.stack(columns, axis=1), hold), sums, failed, t_failed,
+                bad_time)
 
-    return jax.jit(run)
+    return jax.jit(_vectorised(jax, run))
 
 
-def simulate_batch_jax(model, boat, state0, **options) -> BatchResult:
+def _columns(y) -> tuple:
+    """The columns ``(N,)`` of ``y`` ``(N, m)``."""
+    return tuple(y[:, j] for j in range(y.shape[1]))
+
+
+# ------------------------------------------------------------------------ what XLA compiles better
+# XLA on a CPU calls libm for each float64 sin and cos (one number at a time), and fuses the models' last
+# operations into the concatenation that stacks a state's columns (N, m), a loop over its N m elements
+# that it does not vectorise either; three quarters of a step went there.  _vectorised evaluates the
+# run's jaxpr again with (1) fdlibm's sin and cos in float64 arithmetic, which XLA vectorises, and (2) an
+# (N, m) array stacked from columns kept as those columns, as long as what uses it works column by column
+# (slices, squeezes, elementwise operations, broadcasts of a column, reductions over the columns); where
+# the whole array is needed it is stacked then.  Same operations on the same numbers otherwise: the
+# results move by the sin's and cos's rounding only (within 1 ulp of libm's).
+
+# FreeBSD msun, from Sun's fdlibm (1993): e_rem_pio2.c reduces x by n pi/2 with pi/2 in three 33-bit parts
+# and their tails (Cody and Waite), exact while |n| < 2^20; k_sin.c and k_cos.c are minimax polynomials
+# on [-pi/4, pi/4] of the reduced argument y0 + y1.  Beyond |x| = 2^20 pi/2 (1.6e6 rad) the reduction
+# is no longer exact: the error grows as |x| 2^-53 (3e-8 at 1e8 rad), where libm's stays within 1 ulp.
+_INVPIO2 = 6.36619772367581382433e-01
+_PIO2 = ((1.57079632673412561417e00, 6.07710050650619224932e-11),
+         (6.07710050630396597660e-11, 2.02226624879595063154e-21),
+         (2.02226624871116645580e-21, 8.47842766036889956997e-32))
+_SIN = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+        2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_COS = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+        -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+def sincos(jnp, x):
+    """``(sin x, cos x)`` of a float64 array ``x`` (rad), fdlibm's (above), within 1 ulp of libm's."""
+    n = jnp.round(x * _INVPIO2)
+    r = x - n * _PIO2[0][0]  # exact: n has at most 21 bits and the part 33
+    w = n * _PIO2[0][1]
+    for head, tail in _PIO2[1:]:
+        t = r
+        w = n * head
+        r = t - w
+        w = n * tail - ((t - r) - w)
+    y0 = r - w
+    y1 = (r - y0) - w  # x - n pi/2 = y0 + y1, to about 118 bits
+    z = y0 * y0
+    s1, s2, s3, s4, s5, s6 = _SIN
+    v = z * y0
+    sin = y0 - ((z * (0.5 * y1 - v * (s2 + z * (s3 + z * (s4 + z * (s5 + z * s6))))) - y1) - v * s1)
+    c1, c2, c3, c4, c5, c6 = _COS
+    z2 = z * z
+    half = 0.5 * z
+    w = 1.0 - half
+    cos = w + (((1.0 - w) - half) + (z * (z * (c1 + z * (c2 + z * c3)) + z2 * z2 * (c4 + z * (c5 + z * c6)))
+                                     - y0 * y1))
+    quadrant = n.astype(jnp.int32) & 3
+    return (jnp.select([quadrant == 0, quadrant == 1, quadrant == 2], [sin, cos, -sin], -cos),
+            jnp.select([quadrant == 0, quadrant == 1, quadrant == 2], [cos, -sin, -cos], sin))
+
+
+class _Stacked:
+    """An ``(N, m)`` array stacked from its ``m`` columns ``(N,)``, kept as them (:func:`_vectorised`)."""
+
+    def __init__(self, columns):
+        self.columns = list(columns)
+        self.shape = (self.columns[0].shape[0], len(self.columns))
+        self.ndim = 2
+
+    def array(self, jnp):
+        return jnp.stack(self.columns, axis=1)
+
+
+def _vectorised(jax, function):
+    """``function`` evaluated from its jaxpr again, sin and cos and stacked columns as the comment above says
+    (the jaxprs of ``scan``, ``cond`` and ``while`` rewritten the same way, calls of jitted functions
+    inlined)."""
+    jnp = jax.numpy
+    try:
+        from jax.extend.core import ClosedJaxpr, Literal
+    except ImportError:  # pragma: no cover - JAX < 0.4.32
+        from jax.core import ClosedJaxpr, Literal
+    elementwise = {"add", "sub", "mul", "div", "neg", "abs", "sign", "max", "min", "pow", "integer_pow",
+                   "sqrt", "rsqrt", "exp", "log", "tanh", "atan2", "sin", "cos", "tan", "asin", "acos",
+                   "atan", "floor", "ceil", "round", "rem", "select_n", "is_finite", "convert_element_type",
+                   "and", "or", "not", "xor", "eq", "ne", "lt", "le", "gt", "ge", "clamp"}
+
+    def ndim(value):
+        return len(getattr(value, "shape", ()))
+
+    def column(value, j):
+        if isinstance(value, _Stacked):
+            return value.columns[j]
+        return value[:, j] if ndim(value) == 2 else value
+
+    def apply(primitive, params, values):
+        if primitive.name in ("sin", "cos") and values[0].dtype == jnp.float64:
+            return [sincos(jnp, values[0])[primitive.name == "cos"]]
+        outs = primitive.bind(*values, **params)
+        return outs if primitive.multiple_results else [outs]
+
+    def lazily(primitive, params, values):
+        """The outputs of one equation on stacked columns, or None (then it gets whole arrays)."""
+        if not values:
+            return None
+        name, first = primitive.name, values[0]
+        if name == "stack" and params["axis"] in (1, -1) and all(ndim(v) == 1 for v in values):
+            return [_Stacked(values)]
+        if name == "concatenate" and params["dimension"] == 1 and all(ndim(v) == 2 for v in values):
+            return [_Stacked([column(v, j) for v in values for j in range(v.shape[1])])]
+        if not isinstance(first, _Stacked):
+            if (name == "broadcast_in_dim" and ndim(first) == 2 and first.shape[1] == 1
+                    and tuple(params["broadcast_dimensions"]) == (0, 1) and len(params["shape"]) == 2
+                    and params["shape"][0] == first.shape[0] and params["shape"][1] > 0):
+                return [_Stacked([first[:, 0]] * params["shape"][1])]
+            if name not in elementwise or not any(isinstance(v, _Stacked) for v in values):
+                return None
+        if name == "unstack" and params["axis"] in (1, -1):
+            return list(first.columns)
+        if name == "slice":
+            (start0, start1), (limit0, limit1) = params["start_indices"], params["limit_indices"]
+            whole_rows = (start0, limit0) == (0, first.shape[0])
+            if whole_rows and limit1 > start1 and params["strides"] in (None, (1, 1)):
+                return [_Stacked(first.columns[start1:limit1])]
+            return None
+        if name == "squeeze" and tuple(params["dimensions"]) == (1,):
+            return [first.columns[0]]
+        if name == "reduce_and" and tuple(params["axes"]) == (1,):
+            total = first.columns[0]
+            for c in first.columns[1:]:
+                total = total & c
+            return [total]
+        if name in elementwise:
+            m = next(v for v in values if isinstance(v, _Stacked)).shape[1]
+            return [_Stacked([apply(primitive, params, [column(v, j) for v in values])[0] for j in range(m)])]
+        return None
+
+    def evaluate(jaxpr, consts, *args, inline=False):
+        env = dict(zip(jaxpr.constvars, consts))
+        env.update(zip(jaxpr.invars, args))
+
+        def read(var):
+            return var.val if isinstance(var, Literal) else env[var]
+
+        for eqn in jaxpr.eqns:
+            values = [read(v) for v in eqn.invars]
+            primitive, params = eqn.primitive, eqn.params
+            outs = lazily(primitive, params, values)
+            if outs is None and primitive.name in ("pjit", "jit"):
+                inner = params["jaxpr"]
+                outs = evaluate(inner.jaxpr, inner.consts, *values, inline=True)
+            elif outs is None:
+                values = [v.array(jnp) if isinstance(v, _Stacked) else v for v in values]
+                outs = apply(primitive, {k: rewrite(v) for k, v in params.items()}, values)
+            env.update(zip(eqn.outvars, outs))
+        outs = [read(v) for v in jaxpr.outvars]
+        return outs if inline else [v.array(jnp) if isinstance(v, _Stacked) else v for v in outs]
+
+    def rewrite(value):
+        if isinstance(value, ClosedJaxpr):
+            avals = [jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type) for a in value.in_avals]
+            return jax.make_jaxpr(lambda *args: evaluate(value.jaxpr, value.consts, *args))(*avals)
+        if isinstance(value, tuple) and value and all(isinstance(v, ClosedJaxpr) for v in value):
+            return tuple(rewrite(v) for v in value)
+        return value
+
+    def vectorised(*args):
+        closed, shape = jax.make_jaxpr(function, return_shape=True)(*args)
+        outs = evaluate(closed.jaxpr, closed.consts, *jax.tree_util.tree_leaves(args))
+        return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(shape), outs)
+
+    return vectorised
+
+
+#: The precisions of :func:`simulate_batch_jax`'s ``dtype``.
+DTYPES = ("float64", "float32")
+
+
+def simulate_batch_jax(model, boat, state0, *, dtype: str = "float64", **options) -> BatchResult:
     """:func:`sailsim.sim.batch.simulate_batch` (same keyword arguments and defaults), compiled with JAX.
 
     The parameters (boat, environment, wind, current, the controller's and sensors' numbers) are arguments
     of the compiled function, not constants in it: a later call with the same options, shapes and
     controller type reuses the compiled code (a sweep's chunks of equal size compile once).
+
+    ``dtype``: ``"float64"`` (the NumPy engine's numbers to rounding) or ``"float32"``: every array and
+    operation in single precision (relative rounding 6e-8 instead of 1e-16; the result's arrays are
+    float64 all the same).  Over the Fig. 4 closed loop (5 s, dt = 0.05 s) the states move by about 1e-6
+    (m, rad, m/s); keep float64 for long runs, where ``t`` (s) itself loses resolution (6e-8 t: 0.6 ms at
+    10,000 s) and positions far from the origin (6e-8 |x|), for convergence and order studies (the
+    step's error must stay above rounding) and with ``sensors`` (their noise is hashed in 64-bit
+    integers: refused).  The boats are split across the default backend's devices when it has several
+    (module docstring) and their number divides N.
     """
+    if dtype not in DTYPES:
+        raise ValueError(f"dtype {dtype!r}: expected one of {', '.join(DTYPES)}")
     jax = _jax()
     engine = _Engine(model, boat, state0, **{**simulate_batch.__kwdefaults__, **options})
+    if dtype == "float32" and engine.sensors is not None:
+        raise ValueError("dtype 'float32' cannot run sensors: their noise is hashed in 64-bit integers "
+                         "(use dtype 'float64')")
     leaves: list = []
     skeleton = _split(tuple(getattr(engine, name) for name in _DATA), leaves)
     static = tuple((name, value) for name, value in vars(engine).items() if name not in _DATA)
     run = _compiled(static, skeleton)
-    history, final, sums, failed, t_failed, bad_time = jax.tree_util.tree_map(
-        np.asarray, run(leaves, jax.numpy.asarray(state0, dtype=jax.numpy.float64)))
+    with jax.enable_x64(dtype == "float64"), warnings.catch_warnings():
+        # float32: the engine's explicit float64 (clipped commands) is float32 too, as asked
+        warnings.filterwarnings("ignore", message="Explicitly requested dtype", category=UserWarning)
+        outputs = run(*_placed(jax, leaves, np.asarray(state0, dtype=dtype), engine.count))
+    history, final, sums, failed, t_failed, bad_time = jax.tree_util.tree_map(_numpy, outputs)
     history = history if engine.n_rows else stack_rows([], final)
     return engine.result(history, final[:2], final[2], list(sums), failed, t_failed, bad_time)
+
+
+def _placed(jax, leaves: list, state0: np.ndarray, count: int):
+    """``(leaves, state0)`` on the default backend's devices: one device as they are; several (k of them,
+    k the most that divides ``count``) with the arrays of ``count`` rows split by rows among them, the
+    others copied to each.  Placement is a hint to XLA, not a change of the computation: each device runs
+    the loop on its rows, as one XLA program partitioned by rows."""
+    devices = jax.devices()
+    k = max((k for k in range(1, len(devices) + 1) if count % k == 0), default=1)
+    if k == 1:
+        return leaves, state0
+    sharding = jax.sharding
+    mesh = sharding.Mesh(np.array(devices[:k]), ("boats",))
+    rows, copied = sharding.NamedSharding(mesh, sharding.PartitionSpec("boats")), sharding.NamedSharding(
+        mesh, sharding.PartitionSpec())
+
+    def place(value):
+        return jax.device_put(value, rows if np.ndim(value) and np.shape(value)[0] == count else copied)
+
+    return [place(leaf) for leaf in leaves], place(state0)
+
+
+def _numpy(value) -> np.ndarray:
+    """A JAX result as a NumPy array, floats as float64 (a float32 run's too)."""
+    value = np.asarray(value)
+    return value.astype(float) if np.issubdtype(value.dtype, np.floating) else value
