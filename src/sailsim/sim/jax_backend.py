@@ -16,12 +16,17 @@ traceable too: :class:`sailsim.environment.WindSeries` and :class:`sailsim.envir
 are (named tuples, their arrays become arguments of the compiled run); another function is a constant
 of the compiled code.
 
-Two options of the compiled run only (:func:`simulate_batch_jax`): ``dtype = "float32"`` computes in single
-precision (about 2.5 times the float64 throughput on a CPU: XLA vectorises float32 ``sin`` and ``cos``, not
-float64 ones, which it leaves to libm), and the boats are split across the default backend's devices when
-it has several: JAX gives a CPU one device unless told more (``JAX_NUM_CPU_DEVICES=2`` in the environment,
-read when JAX starts), and XLA runs one device's loop on one core, so on a CPU of k cores
-``JAX_NUM_CPU_DEVICES=k`` is what puts them all to work.
+How it is compiled (:func:`_vectorised`): the run's jaxpr is evaluated once more, its float64 ``sin`` and
+``cos`` in fdlibm's polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked
+from its columns kept as those columns (XLA would fuse the models' last operations into one loop over the
+stacked array, which it does not vectorise).  On a CPU that takes a third of the time
+(``benchmarks/jax_batched.py``); the numbers move by the sin's and cos's rounding only.
+
+Two options of this engine only (:func:`simulate_batch_jax`): ``dtype = "float32"``, and the boats split
+across the default backend's devices when it has several.  JAX sees a CPU as one device unless told more
+(``JAX_NUM_CPU_DEVICES=k`` in the environment, read when JAX starts); XLA shares one device's operations
+among the cores, each operation waiting for all of them, while a device per core runs its boats through on
+its own, which is what counts on a loaded machine.
 """
 
 from __future__ import annotations
@@ -210,8 +215,9 @@ def sincos(jnp, x):
     cos = w + (((1.0 - w) - half) + (z * (z * (c1 + z * (c2 + z * c3)) + z2 * z2 * (c4 + z * (c5 + z * c6)))
                                      - y0 * y1))
     quadrant = n.astype(jnp.int32) & 3
-    return (jnp.select([quadrant == 0, quadrant == 1, quadrant == 2], [sin, cos, -sin], -cos),
-            jnp.select([quadrant == 0, quadrant == 1, quadrant == 2], [cos, -sin, -cos], sin))
+    odd, negative = (quadrant & 1) == 1, (quadrant & 2) == 2  # sin(y + pi/2) = cos y, sin(y + pi) = -sin y
+    return (jnp.where(negative, -1.0, 1.0) * jnp.where(odd, cos, sin),
+            jnp.where(negative != odd, -1.0, 1.0) * jnp.where(odd, sin, cos))
 
 
 class _Stacked:

@@ -1,0 +1,121 @@
+"""How the JAX engine compiles: fdlibm's sin and cos, stacked columns kept as columns, float32, devices."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sailsim.control import scenario_controller
+from sailsim.io import load_scenario
+from sailsim.physics.frames import wind_velocity
+from sailsim.scenario import Sensors
+
+jax = pytest.importorskip("jax")
+from sailsim.sim.jax_backend import _jax, _vectorised, simulate_batch_jax, sincos  # noqa: E402
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def fig4(count: int):
+    """The Fig. 4 closed loop for ``count`` boats, winds from directions in [-0.5, 0.5] rad."""
+    case = load_scenario(EXAMPLES / "step_response.toml")
+    state0 = np.tile([case.initial[n] for n in ("x", "y", "psi", "u", "v", "r")], (count, 1))
+    wind = wind_velocity(case.wind.speed, np.linspace(-0.5, 0.5, count))
+    return case, state0, wind
+
+
+def test_sincos_is_within_two_ulp_of_libm_and_exact_at_multiples_of_half_pi():
+    _jax()
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-s, s, 200_000) for s in (1e-6, 1.0, 10.0, 1e3, 1e6)])
+    sin, cos = map(np.asarray, jax.jit(lambda v: sincos(jax.numpy, v))(x))
+    for value, reference in ((sin, np.sin(x)), (cos, np.cos(x))):
+        assert np.all(np.abs(value - reference) <= 2 * np.spacing(np.abs(reference)))
+        assert np.mean(value == reference) > 0.8  # mostly the same double
+    k = np.arange(-10_000, 10_000) * (np.pi / 2)
+    sin, cos = map(np.asarray, jax.jit(lambda v: sincos(jax.numpy, v))(k))
+    np.testing.assert_array_equal(sin, np.sin(k))
+    np.testing.assert_array_equal(cos, np.cos(k))
+    special = np.asarray(jax.jit(lambda v: sincos(jax.numpy, v))(np.array([np.nan, np.inf, -np.inf, 0.0])))
+    assert np.isnan(special[:, :3]).all() and special[:, 3].tolist() == [0.0, 1.0]
+
+
+def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
+    """A state stacked from columns, stepped elementwise and sliced again: the rewritten jaxpr has no
+    stack, no concatenation and no sin or cos primitive left, and gives the plain function's numbers to
+    the sin's rounding."""
+    _jax()
+    jnp = jax.numpy
+
+    def step(y):
+        psi, u = y[:, 0], y[:, 1]
+        rate = jnp.stack([u * jnp.cos(psi), jnp.sin(psi) - 0.1 * u], axis=1)
+        new = y + 0.05 * rate
+        return jnp.where(jnp.all(jnp.isfinite(new), axis=1)[:, None], new, y)[:, 1]
+
+    y = np.random.default_rng(0).uniform(-4.0, 4.0, (1000, 2))
+    y[3, 0] = np.inf
+    rewritten = _vectorised(jax, step)
+    primitives = {eqn.primitive.name for eqn in jax.make_jaxpr(rewritten)(y).jaxpr.eqns}
+    assert not primitives & {"stack", "concatenate", "sin", "cos"}, primitives
+    np.testing.assert_allclose(jax.jit(rewritten)(y), jax.jit(step)(y), rtol=1e-15, atol=1e-15)
+    assert jax.jit(rewritten)(y)[3] == y[3, 1]  # the non-finite row kept its state, as the plain one
+
+
+def test_float32_follows_the_float64_run_and_refuses_sensors():
+    case, state0, wind = fig4(64)
+    controller = scenario_controller(case.control, None, case.boat, case.environment)
+    options = dict(t_final=5.0, dt=0.05, wind=wind, controller=controller, record_every=20, mean_window=1.0,
+                   mean_columns=("u", "speed"))
+    double = simulate_batch_jax("3dof", case.boat, state0, **options)
+    single = simulate_batch_jax("3dof", case.boat, state0, dtype="float32", **options)
+    assert single.final.dtype == single.states.dtype == np.float64
+    assert single.success.all()
+    np.testing.assert_allclose(single.states, double.states, rtol=1e-5, atol=1e-5)
+    assert 0.0 < np.abs(single.final - double.final).max() < 1e-4  # float32 rounding, not float64's
+    np.testing.assert_allclose(single.means["speed"], double.means["speed"], rtol=1e-5)
+    with pytest.raises(ValueError, match="float32.*sensors"):
+        simulate_batch_jax("3dof", case.boat, state0, dtype="float32", sensors=Sensors(), **options)
+    with pytest.raises(ValueError, match="dtype 'float16'"):
+        simulate_batch_jax("3dof", case.boat, state0, dtype="float16", **options)
+
+
+_TWO_DEVICES = """
+import json, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_jax_compiled import fig4
+from sailsim.control import scenario_controller
+from sailsim.sim.jax_backend import _jax, simulate_batch_jax
+out = {{"devices": len(_jax().devices())}}
+for count in (4, 3):
+    case, state0, wind = fig4(count)
+    controller = scenario_controller(case.control, None, case.boat, case.environment)
+    result = simulate_batch_jax("3dof", case.boat, state0, t_final=2.0, wind=wind, controller=controller,
+                                record_every=10)
+    out[count] = result.states.tolist()
+print(json.dumps(out))
+"""
+
+
+def test_boats_split_across_two_cpu_devices_give_the_one_device_numbers():
+    """With JAX_NUM_CPU_DEVICES=2 (a fresh process: JAX reads it when it starts) 4 boats run 2 per device, 3
+    boats on one device; the states are those of the one-device run (to 1e-12: the same operations)."""
+    code = _TWO_DEVICES.format(tests=str(Path(__file__).resolve().parent))
+    env = {**os.environ, "JAX_NUM_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu"}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    split = json.loads(done.stdout.splitlines()[-1])
+    assert split["devices"] == 2
+    for count in (4, 3):
+        case, state0, wind = fig4(count)
+        controller = scenario_controller(case.control, None, case.boat, case.environment)
+        one = simulate_batch_jax("3dof", case.boat, state0, t_final=2.0, wind=wind, controller=controller,
+                                 record_every=10)
+        np.testing.assert_allclose(np.array(split[str(count)]), one.states, rtol=1e-12, atol=1e-12)
