@@ -19,8 +19,9 @@ of the compiled code.
 How it is compiled (:func:`_vectorised`): the run's jaxpr is evaluated once more, its float64 ``sin`` and
 ``cos`` in fdlibm's polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked
 from its columns kept as those columns (XLA would fuse the models' last operations into one loop over the
-stacked array, which it does not vectorise).  On a CPU that takes a third of the time
-(``benchmarks/jax_batched.py``); the numbers move by the sin's and cos's rounding only.
+stacked array, which it does not vectorise).  On a CPU a step then takes a half to a third of the time
+(``benchmarks/jax_batched.py``); the numbers move by the sin's and cos's rounding only (atan2 is still
+libm's, a quarter of a step with the continuous controller).
 
 Two options of this engine only (:func:`simulate_batch_jax`): ``dtype = "float32"``, and the boats split
 across the default backend's devices when it has several.  JAX sees a CPU as one device unless told more
