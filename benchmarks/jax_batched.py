@@ -9,9 +9,9 @@ Each variant runs in its own process (JAX reads its device count and XLA its fla
 variants one after the other in each round, ``--rounds`` rounds (best of them, ``--repeat`` timed calls a
 round):
 
-- ``float64, as before``: the jaxpr compiled as traced (``jax_backend._vectorised`` bypassed), one CPU
-  device: the code path before ``_vectorised`` (the baseline);
-- ``float64``: the engine as it is (through ``_vectorised``: fdlibm's sin and cos, stacked columns kept
+- ``float64, as before``: the jaxpr compiled as traced (``vectorise=False``), one CPU device: the code
+  path before ``_vectorised`` (the baseline);
+- ``float64``: through ``_vectorised`` (``vectorise=True``: fdlibm's sin and cos, stacked columns kept
   as columns), one device;
 - ``..., 2 devices``: ``JAX_NUM_CPU_DEVICES=2``: the boats split in two, one loop per core;
 - ``float32``: ``dtype="float32"``;
@@ -37,7 +37,7 @@ import numpy as np
 #: Boats -> simulated seconds.
 SIZES = {1_000: 20.0, 10_000: 5.0, 100_000: 1.0}
 DT = 0.05
-#: Variant name -> (environment, dtype, compiled through jax_backend._vectorised).
+#: Variant name -> (environment, dtype, compiled through jax_backend._vectorised: ``vectorise``).
 VARIANTS = {
     "float64, as before": ({}, "float64", False),
     "float64": ({}, "float64", True),
@@ -61,8 +61,6 @@ def worker(variant: str, sizes, repeat: int) -> None:
 
     _, dtype, vectorised = VARIANTS[variant]
     jax_backend._jax()
-    if not vectorised:  # the jaxpr compiled as traced
-        jax_backend._vectorised = lambda jax, function: function
     for count in sizes:
         t_final = SIZES[count]
         case, control, wind, state0, _ = fig4_batch(count, DT, t_final)
@@ -71,7 +69,8 @@ def worker(variant: str, sizes, repeat: int) -> None:
 
             def run(controller=controller, case=case, state0=state0, t_final=t_final, wind=wind):
                 return jax_backend.simulate_batch_jax("3dof", case.boat, state0, t_final=t_final, dt=DT,
-                                                      wind=wind, controller=controller, dtype=dtype)
+                                                      wind=wind, controller=controller, dtype=dtype,
+                                                      vectorise=vectorised)
 
             start = time.perf_counter()
             result = run()

@@ -10,7 +10,9 @@
   the engine's numbers), boat-steps per second;
 - ``sailsim sweep`` end to end: 2,000 closed-loop cases of 100 s (10 Hz heading control, optimal sail,
   winds from 2,000 directions), RK4 at dt = 0.1 s, against the naive loop with the same boats and step;
-- the batched JAX engine at N = 10,000 (compile apart), the controller sampled and continuous;
+- the batched JAX engine at N = 10,000 over 25 s (5 million boat-steps, compiled through its jaxpr
+  rewrite by default: ``jax_backend.VECTORISE_FROM``), compile apart, the controller sampled and
+  continuous, beside the same run compiled as traced (``vectorise=False``);
 - ``--animate``: 200 frames of the triangle of ``examples/triangle.toml``.
 
 Wall clock on a shared machine: the load average is printed at the start and the end.
@@ -121,18 +123,19 @@ def batched(rows: list, count: int = 10_000, dt: float = 0.05, t_final: float = 
         from sailsim.sim.jax_backend import simulate_batch_jax
 
         continuous = scenario_controller(case.control, None, case.boat, case.environment)
-        cells = []
+        cells, baselines, long = [], [], 25.0
         for name, controller in (("sampled", sampled), ("continuous", continuous)):
+            for vectorise, out in ((None, cells), (False, baselines)):
 
-            def run(controller=controller):
-                simulate_batch_jax(
-                    "3dof", case.boat, state0, t_final=5.0, dt=dt, wind=wind, controller=controller
-                )
+                def run(controller=controller, vectorise=vectorise):
+                    simulate_batch_jax("3dof", case.boat, state0, t_final=long, dt=dt, wind=wind,
+                                       controller=controller, vectorise=vectorise)
 
-            first = wall(run)
-            best = wall(run, 2)
-            cells.append(f"{name} {count * round(5.0 / dt) / best:,.0f} (compile {first - best:.1f} s)")
-        rows.append((f"batched JAX, N = {count:,}, boat-steps / s", "; ".join(cells), ""))
+                first = wall(run)
+                best = wall(run, 2)
+                out.append(f"{name} {count * round(long / dt) / best:,.0f} (compile {first - best:.1f} s)")
+        rows.append((f"batched JAX, N = {count:,}, {long:g} s, boat-steps / s", "; ".join(cells),
+                     "compiled as traced: " + "; ".join(baselines)))
 
 
 def sweep(rows: list, count: int = 2000, dt: float = 0.1) -> None:

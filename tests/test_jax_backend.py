@@ -17,7 +17,9 @@ from sailsim.sim.jax_backend import simulate_batch_jax
 
 def test_jax_and_numpy_paths_agree():
     """4-DOF, per-boat boats, wind and angles, servos, a sampled controller written against the array
-    namespace, a failing boat, history and means: the same numbers to 1e-9."""
+    namespace, a failing boat, history and means: the same numbers to 1e-9.  Compiled through the jaxpr
+    rewrite (``vectorise=True``: a run this short would get the plain program, which the other JAX tests
+    run)."""
     pytest.importorskip("jax")
 
     class Controller:  # sampled at 2 Hz, written against the observation's array namespace
@@ -47,7 +49,7 @@ def test_jax_and_numpy_paths_agree():
         },
     )
     reference = simulate_batch("4dof", boat, state0, **options)
-    compiled = simulate_batch_jax("4dof", boat, state0, **options)
+    compiled = simulate_batch_jax("4dof", boat, state0, vectorise=True, **options)
     assert compiled.success.tolist() == reference.success.tolist() == [True, True, True, False]
     np.testing.assert_allclose(compiled.t_failed, reference.t_failed)
     for name in ("states", "delta_s", "delta_r", "final", "final_delta_s", "final_delta_r"):
@@ -61,7 +63,7 @@ def test_jax_and_numpy_paths_agree():
     hits = _compiled.cache_info().hits
     options["wind"] = 1.2 * options["wind"]
     boat = broadcast_boat(boat, {"sail.area": [0.5, 0.6, 0.7, 0.59]})
-    again = simulate_batch_jax("4dof", boat, state0, **options)
+    again = simulate_batch_jax("4dof", boat, state0, vectorise=True, **options)
     assert _compiled.cache_info().hits == hits + 1
     np.testing.assert_allclose(again.final, simulate_batch("4dof", boat, state0, **options).final, rtol=1e-9,
                                atol=1e-12)

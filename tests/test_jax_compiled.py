@@ -68,6 +68,43 @@ def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
     assert jax.jit(rewritten)(y)[3] == y[3, 1]  # the non-finite row kept its state, as the plain one
 
 
+def test_vectorised_keeps_a_wide_array_whole():
+    """A 721-row table laid beside a state's columns (as JAX's searchsorted does in a foil table's look-up)
+    stays one (N, 727) array: kept as 727 columns, each elementwise operation on it would become 727 (the
+    program XLA then crashed on)."""
+    _jax()
+    jnp = jax.numpy
+    grid = np.linspace(-np.pi, np.pi, 721)
+
+    def look_up(y):
+        wide = jnp.concatenate([jnp.broadcast_to(grid, (y.shape[0], 721)), y], axis=1)
+        return jnp.sum((jnp.abs(wide - 1.0) < 0.5).astype(float), axis=1)
+
+    y = np.random.default_rng(1).uniform(-3.0, 3.0, (50, 6))
+    rewritten = jax.make_jaxpr(_vectorised(jax, look_up))(y).jaxpr
+    assert len(rewritten.eqns) < 20, len(rewritten.eqns)
+    np.testing.assert_array_equal(jax.jit(_vectorised(jax, look_up))(y), look_up(y))
+
+
+def test_long_cpu_runs_are_vectorised_by_default(monkeypatch):
+    """``vectorise=None`` compiles through the rewrite from VECTORISE_FROM boat-steps on a CPU; the same
+    numbers either way (to the sin's and cos's rounding)."""
+    from sailsim.sim import jax_backend
+
+    calls = []
+    rewrite = jax_backend._vectorised
+    monkeypatch.setattr(jax_backend, "_vectorised", lambda *args: calls.append(1) or rewrite(*args))
+    case, state0, wind = fig4(3)
+    controller = scenario_controller(case.control, None, case.boat, case.environment)
+    options = dict(t_final=0.35, dt=0.05, wind=wind, controller=controller)  # 7 steps, 21 boat-steps
+    plain = simulate_batch_jax("3dof", case.boat, state0, **options)
+    assert calls == []
+    monkeypatch.setattr(jax_backend, "VECTORISE_FROM", 21)
+    vectorised = simulate_batch_jax("3dof", case.boat, state0, **options)
+    assert calls == [1] and jax.default_backend() == "cpu"
+    np.testing.assert_allclose(vectorised.final, plain.final, rtol=1e-13, atol=1e-13)
+
+
 def test_float32_follows_the_float64_run_and_refuses_sensors():
     case, state0, wind = fig4(64)
     controller = scenario_controller(case.control, None, case.boat, case.environment)

@@ -16,7 +16,8 @@ traceable too: :class:`sailsim.environment.WindSeries` and :class:`sailsim.envir
 are (named tuples, their arrays become arguments of the compiled run); another function is a constant
 of the compiled code.
 
-How it is compiled (:func:`_vectorised`): the run's jaxpr is evaluated once more, its float64 ``sin`` and
+How a long run is compiled on a CPU (:func:`_vectorised`, from ``VECTORISE_FROM`` boat-steps, or with
+``vectorise=True``): the run's jaxpr is evaluated once more, its float64 ``sin`` and
 ``cos`` in fdlibm's polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked
 from its columns kept as those columns (XLA would fuse the models' last operations into one loop over the
 stacked array, which it does not vectorise).  On a CPU a step then takes a half to a third of the time
@@ -106,10 +107,10 @@ def _build(skeleton, leaves):
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(static: tuple, skeleton):
-    """The jitted run for an engine's static attributes and data skeleton
-    (cached: equal shapes compile once).  The state is carried from step to step as its columns, and the
-    run is compiled through :func:`_vectorised`."""
+def _compiled(static: tuple, skeleton, vectorise: bool):
+    """The jitted run for an engine's static attributes and data skeleton (cached: equal shapes compile
+    once).  The state is carried from step to step as its columns; ``vectorise``: the run compiled through
+    :func:`_vectorised`."""
     jax = _jax()
     jnp, lax = jax.numpy, jax.lax
 
@@ -161,7 +162,7 @@ def _compiled(static: tuple, skeleton):
         return (history, engine.row(n_steps * dt, jnp.stack(columns, axis=1), hold), sums, failed, t_failed,
                 bad_time)
 
-    return jax.jit(_vectorised(jax, run))
+    return jax.jit(_vectorised(jax, run) if vectorise else run)
 
 
 def _columns(y) -> tuple:
@@ -221,6 +222,11 @@ def sincos(jnp, x):
             jnp.where(negative != odd, -1.0, 1.0) * jnp.where(odd, sin, cos))
 
 
+#: The most columns kept as columns: a state's or a row's (6 to 12), not a foil table's hundreds of rows
+#: (JAX's searchsorted lays them beside its queries), whose every operation would become hundreds.
+_WIDEST = 16
+
+
 class _Stacked:
     """An ``(N, m)`` array stacked from its ``m`` columns ``(N,)``, kept as them (:func:`_vectorised`)."""
 
@@ -266,14 +272,16 @@ def _vectorised(jax, function):
         if not values:
             return None
         name, first = primitive.name, values[0]
-        if name == "stack" and params["axis"] in (1, -1) and all(ndim(v) == 1 for v in values):
+        if name == "stack" and params["axis"] in (1, -1) and all(ndim(v) == 1 for v in values) \
+                and len(values) <= _WIDEST:
             return [_Stacked(values)]
-        if name == "concatenate" and params["dimension"] == 1 and all(ndim(v) == 2 for v in values):
+        if name == "concatenate" and params["dimension"] == 1 and all(ndim(v) == 2 for v in values) \
+                and sum(v.shape[1] for v in values) <= _WIDEST:
             return [_Stacked([column(v, j) for v in values for j in range(v.shape[1])])]
         if not isinstance(first, _Stacked):
             if (name == "broadcast_in_dim" and ndim(first) == 2 and first.shape[1] == 1
                     and tuple(params["broadcast_dimensions"]) == (0, 1) and len(params["shape"]) == 2
-                    and params["shape"][0] == first.shape[0] and params["shape"][1] > 0):
+                    and params["shape"][0] == first.shape[0] and 0 < params["shape"][1] <= _WIDEST):
                 return [_Stacked([first[:, 0]] * params["shape"][1])]
             if name not in elementwise or not any(isinstance(v, _Stacked) for v in values):
                 return None
@@ -338,7 +346,15 @@ def _vectorised(jax, function):
 DTYPES = ("float64", "float32")
 
 
-def simulate_batch_jax(model, boat, state0, *, dtype: str = "float64", **options) -> BatchResult:
+#: The fewest boat-steps (boats times steps) of a run on a CPU that :func:`simulate_batch_jax` compiles
+#: through :func:`_vectorised` by default: on 2 cores its program of the Fig. 4 closed loop took about 2 s
+#: longer to compile and saved 0.65 to 0.8 us a boat-step (``benchmarks/jax_batched.py``), about even
+#: at 3 million.
+VECTORISE_FROM = 2**22
+
+
+def simulate_batch_jax(model, boat, state0, *, dtype: str = "float64", vectorise: bool | None = None,
+                       **options) -> BatchResult:
     """:func:`sailsim.sim.batch.simulate_batch` (same keyword arguments and defaults), compiled with JAX.
 
     The parameters (boat, environment, wind, current, the controller's and sensors' numbers) are arguments
@@ -353,6 +369,9 @@ def simulate_batch_jax(model, boat, state0, *, dtype: str = "float64", **options
     step's error must stay above rounding) and with ``sensors`` (their noise is hashed in 64-bit
     integers: refused).  The boats are split across the default backend's devices when it has several
     (module docstring) and their number divides N.
+
+    ``vectorise``: compile through :func:`_vectorised` (module docstring); ``None`` does so on a CPU for a
+    run of at least ``VECTORISE_FROM`` boat-steps, where its faster steps pay for its longer compilation.
     """
     if dtype not in DTYPES:
         raise ValueError(f"dtype {dtype!r}: expected one of {', '.join(DTYPES)}")
@@ -364,7 +383,9 @@ def simulate_batch_jax(model, boat, state0, *, dtype: str = "float64", **options
     leaves: list = []
     skeleton = _split(tuple(getattr(engine, name) for name in _DATA), leaves)
     static = tuple((name, value) for name, value in vars(engine).items() if name not in _DATA)
-    run = _compiled(static, skeleton)
+    if vectorise is None:
+        vectorise = jax.default_backend() == "cpu" and engine.count * engine.n_steps >= VECTORISE_FROM
+    run = _compiled(static, skeleton, bool(vectorise))
     with jax.enable_x64(dtype == "float64"), warnings.catch_warnings():
         # float32: the engine's explicit float64 (clipped commands) is float32 too, as asked
         warnings.filterwarnings("ignore", message="Explicitly requested dtype", category=UserWarning)
