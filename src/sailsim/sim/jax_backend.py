@@ -300,9 +300,14 @@ def _vectorised(jax, function):
             return value.columns[j]
         return value[:, j] if ndim(value) == 2 else value
 
+    trigonometry = {}  # id(x) -> (x, (sin x, cos x)): a sin and a cos of one x computed once
+
     def apply(primitive, params, values):
         if primitive.name in ("sin", "cos") and values[0].dtype == jnp.float64:
-            return [sincos(jnp, values[0])[primitive.name == "cos"]]
+            x = values[0]
+            if id(x) not in trigonometry:
+                trigonometry[id(x)] = x, sincos(jnp, x)
+            return [trigonometry[id(x)][1][primitive.name == "cos"]]
         if primitive.name == "atan2" and values[0].dtype == jnp.float64:
             return [atan2(jnp, *values)]
         outs = primitive.bind(*values, **params)
@@ -377,7 +382,10 @@ def _vectorised(jax, function):
 
     def vectorised(*args):
         closed, shape = jax.make_jaxpr(function, return_shape=True)(*args)
-        outs = evaluate(closed.jaxpr, closed.consts, *jax.tree_util.tree_leaves(args))
+        try:
+            outs = evaluate(closed.jaxpr, closed.consts, *jax.tree_util.tree_leaves(args))
+        finally:
+            trigonometry.clear()
         return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(shape), outs)
 
     return vectorised
