@@ -201,3 +201,46 @@ def test_numpy_and_jax_backends_agree(tmp_path, capsys):
         assert a.keys() == b.keys() and a["success"] == b["success"] == "1"
         np.testing.assert_allclose([float(b[k]) for k in list(b)[1:-1]], [float(a[k]) for k in list(a)[1:-1]],
                                    rtol=1e-9, atol=1e-12)
+
+
+def test_a_chunk_reads_the_unswept_parts_once_and_every_swept_field_as_a_file_does(tmp_path):
+    """The cases of a chunk share the scenario parts that no axis sweeps (read once: the same objects);
+    a swept boat field is read and checked in every case: each case equals the scenario read whole from
+    its table, takes its value, and a bad value in a later case (past the load's checks) raises the error
+    that reading its table whole raises."""
+    import dataclasses
+    import tomllib
+
+    from sailsim.analysis.sweep import Axis, _replaced, case_reader
+    from sailsim.io import scenario_from_dict
+
+    sweep = load_sweep(write_sweep(tmp_path, '[[axis]]\nfield = "boat.sail.area"\nvalues = [0.5, 0.8]\n'
+                                             '[[axis]]\nfield = "wind.direction"\nvalues = [0.0, 0.4]\n'))
+    read = case_reader(sweep)
+    cases = [case_scenario(sweep, i, read) for i in range(len(sweep))]
+    for (scenario, (area, direction)) in cases:
+        table = _replaced(_replaced(sweep.base, "boat.sail.area", area, "", ""), "wind.direction", direction,
+                          "", "")
+        assert scenario == scenario_from_dict(table, str(sweep.path), tmp_path)
+        assert (scenario.boat.sail.area, scenario.wind.direction) == (area, direction)
+    assert all(c[0].control is cases[0][0].control and c[0].solver is cases[0][0].solver for c in cases)
+    assert cases[0][0].boat is not cases[2][0].boat and cases[0][0].wind is not cases[1][0].wind
+    areas = [0.5, -0.2]  # -0.2 m^2 would be refused by load_sweep; here it reaches the second case
+    bad = dataclasses.replace(sweep, axes=(Axis("boat.sail.area", tuple(areas)),))
+    read = case_reader(bad)
+    assert case_scenario(bad, 0, read)[0].boat.sail.area == 0.5
+    with pytest.raises(InputError) as whole:
+        scenario_from_dict(_replaced(sweep.base, "boat.sail.area", -0.2, "", ""), str(sweep.path), tmp_path)
+    with pytest.raises(InputError) as case:
+        case_scenario(bad, 1, read)
+    assert str(case.value) == str(whole.value) and "'boat.sail.area' = -0.2" in str(case.value)
+    # a boat read again when its environment varies: its 6-DOF defaults depend on the water's density
+    from sailsim.io import preset_table, scenario_reader
+
+    boat = {key: value for key, value in preset_table("default").items() if key != "six_dof"}  # inline
+    base = {**tomllib.loads(BASE), "boat": boat}
+    read = scenario_reader("sweep.toml", tmp_path, {"environment"})
+    boats = [read({**base, "environment": {"rho_water": rho}}).boat for rho in (1025.0, 1000.0)]
+    assert boats[0].six_dof.displaced_volume != boats[1].six_dof.displaced_volume
+    assert boats[1] == scenario_from_dict({**base, "environment": {"rho_water": 1000.0}}).boat
+    assert boats[0].six_dof.displaced_volume == pytest.approx(boats[0].hull.m / 1025.0)

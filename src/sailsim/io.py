@@ -55,6 +55,7 @@ __all__ = [
     "load_scenario",
     "as_scenario",
     "scenario_from_dict",
+    "scenario_reader",
     "scenario_to_toml",
     "boat_to_toml",
     "read_toml",
@@ -506,6 +507,14 @@ def _check_replay(replay: Replay, file: str) -> Replay:
     return replay
 
 
+def _wind_from_table(table: Any, file: str):
+    """``[wind]``: the dataclass of its ``model`` (default ``"constant"``), a schedule's series checked."""
+    wind = _variant(table, file, "wind", "model", "constant", WIND_MODELS)
+    if wind.model == "schedule":
+        _check_series(wind, ("speeds", "directions"), file, "wind")
+    return wind
+
+
 def _mission_from_table(table: Any, file: str) -> Mission:
     """``[mission]``: at least one waypoint, each a pair ``[north, west]`` (m)."""
     mission = from_table(Mission, table, file, "mission")
@@ -531,6 +540,13 @@ def _initial_from_table(table: Any, model: str, actuators: str, file: str) -> di
     _check_keys(table, allowed, file, "initial", f" (model {model!r})")
     values = {n: _number(v, "any", _STATE_UNITS[n], file, f"initial.{n}") for n, v in table.items()}
     return _full_initial(model, actuators, values)
+
+
+def _check_rows(scenario: Scenario, file: str) -> None:
+    """That the run's output rows fit in the memory available (:func:`sailsim.memory.shortfall`)."""
+    if words := shortfall(scenario.t_final / scenario.output_dt + 1):
+        raise InputError(file, "output_dt", scenario.output_dt,
+                         f"a larger value (s) for t_final = {scenario.t_final!r} s: {words}")
 
 
 def _check_budget(scenario: Scenario, file: str) -> None:
@@ -572,24 +588,67 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
     step budget (:func:`_check_budget`); a ``[control.reference]``
     (series checked) without a ``[mission]`` and none with one; a wind schedule's series.
     """
+    return _scenario_of(data, file, Path(base_dir), {}, {})
+
+
+#: The parts of a scenario that :func:`scenario_reader` reuses -> the top-level keys each part reads: the
+#: tables read apart, those read with the rest of the table (``_TABLE_PARTS``) and the memory check.
+_PART_KEYS = {"environment": ("environment",), "mission": ("mission",), "wind": ("wind",),
+              "boat": ("boat", "environment"), "current": ("current",), "control": ("control", "mission"),
+              "actuators": ("actuators",), "solver": ("solver",), "sensors": ("sensors",),
+              "rows": ("t_final", "output_dt")}
+_TABLE_PARTS = ("actuators", "solver", "sensors")
+
+
+def scenario_reader(file: str, base_dir: str | Path, varying) -> typing.Callable[[dict], Scenario]:
+    """:func:`scenario_from_dict` for many tables that differ only in the top-level keys ``varying``
+    (``"wind"``, ``"boat"``, ``"t_final"``: those of the fields swept): each table read with the same
+    checks and errors, except that a part that reads none of ``varying`` (the environment, boat, wind,
+    current, mission, control, actuators, solver or sensors, and the check that the output rows fit in
+    memory: :data:`_PART_KEYS`) is read once, from the first table read without an error, and reused."""
+    varying, kept, base_dir = set(varying), {}, Path(base_dir)
+    reused = [name for name, keys in _PART_KEYS.items() if not varying.intersection(keys)]
+
+    def read(data: dict) -> Scenario:
+        if kept:
+            return _scenario_of(data, file, base_dir, kept, {})
+        parts: dict = {}
+        scenario = _scenario_of(data, file, base_dir, {}, parts)
+        kept.update((name, parts[name]) for name in reused)
+        return scenario
+
+    return read
+
+
+def _scenario_of(data: dict, file: str, base_dir: Path, known: dict, parts: dict) -> Scenario:
+    """:func:`scenario_from_dict`, with the parts (keys of :data:`_PART_KEYS`) in ``known`` taken from it
+    instead of read; ``parts`` gets every part as read or taken."""
+
+    def part(name: str, read: typing.Callable[[], Any]) -> Any:
+        parts[name] = known[name] if name in known else read()
+        return parts[name]
+
     data = _table(data, file, "")
-    environment = from_table(Environment, data.get("environment", {}), file, "environment")
+    environment = part("environment",
+                       lambda: from_table(Environment, data.get("environment", {}), file, "environment"))
     if "boat" not in data:
         raise InputError(file, "boat", MISSING, _BOAT_EXPECTED)
-    mission = _mission_from_table(data["mission"], file) if "mission" in data else None
-    wind = _variant(data.get("wind", {}), file, "wind", "model", "constant", WIND_MODELS)
-    if wind.model == "schedule":
-        _check_series(wind, ("speeds", "directions"), file, "wind")
+    mission = part("mission",
+                   lambda: _mission_from_table(data["mission"], file) if "mission" in data else None)
+    wind = part("wind", lambda: _wind_from_table(data.get("wind", {}), file))
     given = {
         "environment": environment,
-        "boat": _boat_from_table(data["boat"], environment, file, Path(base_dir)),
+        "boat": part("boat", lambda: _boat_from_table(data["boat"], environment, file, base_dir)),
         "wind": wind,
-        "current": _variant(data.get("current", {}), file, "current", "model", "constant", CURRENT_MODELS),
+        "current": part("current", lambda: _variant(data.get("current", {}), file, "current", "model",
+                                                    "constant", CURRENT_MODELS)),
         "mission": mission,
-        "control": _control_from_table(data.get("control", {}), file, mission),
+        "control": part("control", lambda: _control_from_table(data.get("control", {}), file, mission)),
         "initial": {},  # needs the model and actuators: read below
+        **{name: known[name] for name in _TABLE_PARTS if name in known},
     }
     scenario = from_table(Scenario, data, file, "", given)
+    parts.update((name, getattr(scenario, name)) for name in _TABLE_PARTS)
     foils = (scenario.boat.sail, scenario.boat.rudder, scenario.boat.keel)
     if scenario.forces == "simplified" and any(foil.model != "paper" for foil in foils):
         raise InputError(file, "forces", "simplified", "'exact' with a foil model other than 'paper': the "
@@ -598,9 +657,7 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
         raise InputError(
             file, "output_dt", scenario.output_dt, f"a number <= t_final = {scenario.t_final!r} (s)"
         )
-    if words := shortfall(scenario.t_final / scenario.output_dt + 1):
-        raise InputError(file, "output_dt", scenario.output_dt,
-                         f"a larger value (s) for t_final = {scenario.t_final!r} s: {words}")
+    part("rows", lambda: _check_rows(scenario, file))
     _check_budget(scenario, file)
     origin = scenario.origin
     if origin is not None and not (-90 < origin[0] < 90 and -180 <= origin[1] <= 180):

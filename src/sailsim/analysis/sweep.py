@@ -13,7 +13,8 @@ A sweep file (TOML) names a base scenario and one ``[[axis]]`` table per swept f
 
 The cases are the product of the axes, case 0 first, the last axis varying fastest.  Each case is the
 base scenario, resolved (every default written, the boat inline), with its fields replaced and read back
-through :func:`sailsim.io.scenario_from_dict`, so a bad field or value is an :class:`sailsim.io.InputError`
+through :func:`sailsim.io.scenario_reader` (the checks of :func:`sailsim.io.scenario_from_dict`, the parts
+that no axis sweeps read once per chunk), so a bad field or value is an :class:`sailsim.io.InputError`
 naming the sweep file, the field, the value and its unit.  Every value of every axis is checked when the
 sweep is loaded (its numbers by the smallest and the largest: each check of a field is an interval), and
 so is the step: ``dt`` no longer than ``t_final`` and at most ``[solver] max_steps`` steps of it in a run.
@@ -78,7 +79,7 @@ from ..io import (
     from_table,
     load_scenario,
     read_toml,
-    scenario_from_dict,
+    scenario_reader,
     scenario_to_toml,
 )
 from ..params import param
@@ -104,6 +105,7 @@ __all__ = [
     "load_sweep",
     "case_values",
     "case_scenario",
+    "case_reader",
     "chunk_cases",
     "csv_cell",
     "run_chunk",
@@ -260,12 +262,19 @@ def _replaced(table: dict, field: str, value: Any, file: str, path: str) -> dict
     return put(table, 0)
 
 
-def _scenario(base: dict, axes, values, file: str, base_dir: Path):
-    """The scenario of ``base`` (a resolved scenario table) with the fields of ``axes`` set to ``values``."""
+def _reader(sweep_file: str, base_dir: Path, axes):
+    """The reader of the case tables of ``axes`` (:func:`sailsim.io.scenario_reader`): the parts of the
+    scenario that no axis sweeps read once."""
+    return scenario_reader(sweep_file, base_dir, {axis.field.split(".")[0] for axis in axes})
+
+
+def _scenario(base: dict, axes, values, file: str, read):
+    """The scenario of ``base`` (a resolved scenario table) with the fields of ``axes`` set to ``values``,
+    read by ``read`` (:func:`_reader` of these axes)."""
     table = base
     for i, (axis, value) in enumerate(zip(axes, values)):
         table = _replaced(table, axis.field, value, file, f"axis[{i}].field")
-    return scenario_from_dict(table, file, base_dir)
+    return read(table)
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -302,8 +311,9 @@ def load_sweep(path: str | Path) -> Sweep:
         if problem:
             raise InputError(file, "dt", sweep.dt, f"a step {problem}")
     for axis in axes:
+        read = _reader(file, path.parent, (axis,))
         for value in _representatives(axis.values):  # alone on the base: the field's check, unit and range
-            scenario = _scenario(base, (axis,), (value,), file, path.parent)
+            scenario = _scenario(base, (axis,), (value,), file, read)
             problem = _step_problem(scenario, sweep.dt) if axis.field in _STEP_FIELDS else None
             if problem:
                 raise InputError(file, axis.field, value,
@@ -342,11 +352,18 @@ def case_values(sweep: Sweep, index: int) -> list:
     return [axis.values[d] for axis, d in zip(sweep.axes, np.unravel_index(index, sweep.shape))]
 
 
-def case_scenario(sweep: Sweep, index: int):
+def case_scenario(sweep: Sweep, index: int, read=None):
     """The scenario of case ``index`` (``0 <= index < len(sweep)``, the last axis varying fastest) and its
-    swept values."""
+    swept values; ``read``: the :func:`case_reader` of ``sweep`` to build many cases with (its parts
+    that no axis sweeps read once), by default a new one."""
     values = case_values(sweep, index)
-    return _scenario(sweep.base, sweep.axes, values, str(sweep.path), sweep.path.parent), values
+    read = read or case_reader(sweep)
+    return _scenario(sweep.base, sweep.axes, values, str(sweep.path), read), values
+
+
+def case_reader(sweep: Sweep):
+    """What reads the case tables of ``sweep`` into scenarios (:func:`case_scenario`)."""
+    return _reader(str(sweep.path), sweep.path.parent, sweep.axes)
 
 
 # ---------------------------------------------------------------------------------------------- running
@@ -413,7 +430,8 @@ def failure_reason(error: BaseException) -> str:
 def run_chunk(sweep: Sweep, indices: range, backend: str) -> ChunkRows:
     """The result rows of the cases ``indices``, in order, built and run in this process: the unit of
     work of a sweep, in-process or as one Dask task (:mod:`sailsim.analysis.sweep_dask`)."""
-    cases = [case_scenario(sweep, i) for i in indices]
+    read = case_reader(sweep)
+    cases = [case_scenario(sweep, i, read) for i in indices]
     single: Counter = Counter()
     summaries: dict[int, tuple] = {}
     groups: dict[tuple, list[int]] = {}
