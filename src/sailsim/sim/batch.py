@@ -18,6 +18,10 @@ evaluated at every stage.  The sensors' updates (a period that is a multiple of 
 a shared instant.  A boat whose state becomes non-finite is marked failed and frozen at its last finite
 state; the others go on.
 
+In NumPy, one boat's derivative runs through straight-line code of floats (:mod:`sailsim.sim.straight`)
+and, with a sampled controller, N boats' derivative and samples through straight-line NumPy code on their
+columns (:mod:`sailsim.sim.columns`): the generic code's operations without its Python, the same numbers.
+
 Memory: the engine keeps a few ``(N, m)`` arrays; the history ``(n_rows, N, n)`` is stored only when
 ``record_every`` asks for it.  On glibc it asks malloc to keep the memory of its temporaries between stages
 (:func:`sailsim.sim.heap.keep_freed_memory`).  Summaries (final state and controller outputs, means over a
@@ -39,6 +43,7 @@ from ..control.open_loop import OpenLoop
 from ..models import Model
 from ..params import Boat, Environment
 from ..physics.frames import namespace
+from .columns import ColumnsLoop
 from .core import Loop, at, flow_at
 from .diagnostics import DIAGNOSTICS, diagnostics
 from .heap import keep_freed_memory
@@ -272,18 +277,30 @@ class _Engine(Loop):
         return xp.where(bad & xp.isnan(bad_time), t, bad_time)
 
     def advance(self, y, hold, failed, t_failed, t_new):
-        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state (one
-        boat in NumPy: through the straight-line code of :mod:`sailsim.sim.straight`)."""
+        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state (in
+        NumPy: through the straight-line code of :mod:`sailsim.sim.straight` for one boat, of
+        :mod:`sailsim.sim.columns` for N with a sampled controller)."""
         xp = namespace(y)
         derivative = self.derivative
         if xp is np and self.count == 1:
             if "straight" not in self.__dict__:
                 self.straight = StraightLoop(self)
             derivative = self.straight.derivative
+        elif xp is np and self.columns() is not None:
+            derivative = self.columns().derivative
         new = rk_step(lambda s, z: derivative(s, z, hold), t_new - self.dt, y, self.dt, self.method)
         bad = ~xp.all(xp.isfinite(new), axis=1) & ~failed
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
+
+    def columns(self) -> ColumnsLoop | None:
+        """N boats' straight-line NumPy code (:class:`sailsim.sim.columns.ColumnsLoop`) where the controller
+        is sampled (N >= 2), else None; made at the first call of the NumPy driver (not an attribute before:
+        the JAX engine's attributes are its compiled run's key)."""
+        if "numpy_columns" not in self.__dict__:
+            self.numpy_columns = (ColumnsLoop(self, self.count) if self.count > 1 and not self.continuous
+                                  else None)
+        return self.numpy_columns
 
     def summands(self, t, y, hold):
         """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""
@@ -358,7 +375,7 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                 if engine.every_sensor and step % engine.every_sensor == 0:
                     hold = engine.measure(t, y, hold, step // engine.every_sensor)
                 if engine.every and step % engine.every == 0:
-                    y, hold = engine.sample(t, y, hold)
+                    y, hold = (engine.columns() or engine).sample(t, y, hold)
                     bad_time = engine.flag_commands(bad_time, t, y, hold)
             if record_every and step % record_every == 0:
                 rows.append(engine.row(t, y, hold))

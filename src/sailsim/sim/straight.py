@@ -76,8 +76,13 @@ def _kind(x) -> str:
     return "i" if isinstance(x, (int, np.integer)) else "f"
 
 
+#: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one.
+_FORMS: dict = {}
+
+
 def _emit(kind: str, template: str, *operands) -> _Var:
     name = f"v{len(_TAPE)}"
+    template = _FORMS.get(template, template)
     _TAPE.append((name, template.format(*map(_code, operands)),
                   [o.name for o in operands if type(o) is _Var]))
     return _Var(name, kind)
@@ -148,6 +153,8 @@ _COMPARE = {name: _element("{0} " + symbol + " {1}", fold, "b") for name, symbol
 def _where_element(condition, a, b):
     if type(condition) is not _Var:
         return a if condition else b
+    if a is b or (type(a) is type(b) and type(a) is not _Var and _code(a) == _code(b)):
+        return a  # the same either way (a held value that a sample did not change)
     kinds = {_kind(a), _kind(b)}
     return _emit("b" if kinds == {"b"} else "i" if kinds <= {"b", "i"} else "f", "{1} if {0} else {2}",
                  condition, a, b)
@@ -214,9 +221,15 @@ def _pick(index, column):
     if not any(type(c) is _Var for c in column):
         return _emit("b" if all(_kind(c) == "b" for c in column) else "f", _table(column.tolist()) + "[{0}]",
                      index)
-    choices = " else ".join(f"{{{k + 1}}} if {{0}} == {k}" for k in range(len(column) - 1))
+    last = f"{{{len(column)}}}"
+    if _FORMS:  # NumPy: nested where
+        choices = "".join(f"_where({{0}} == {k}, {{{k + 1}}}, " for k in range(len(column) - 1))
+        template = choices + last + ")" * (len(column) - 1)
+    else:
+        choices = "".join(f"{{{k + 1}}} if {{0}} == {k} else " for k in range(len(column) - 1))
+        template = choices + last
     kinds = {_kind(c) for c in column}
-    return _emit("b" if kinds == {"b"} else "f", choices + f" else {{{len(column)}}}", index, *column)
+    return _emit("b" if kinds == {"b"} else "f", template, index, *column)
 
 
 def _argmax(row):
@@ -560,17 +573,21 @@ def _result(tree, constants: dict) -> str:
     return f"_copy({name})"
 
 
-def _source(names: list, result: str) -> str:
-    """The straight-line function of the inputs ``names`` (in one list) returning ``result``, the operations
-    that feed no output left out."""
+def _source(names: list, result: str, parameters: str = "inputs", free: bool = False) -> str:
+    """The straight-line function of the inputs ``names`` (in one list, the first of ``parameters``)
+    returning ``result``, the operations that feed no output left out; with ``free``, each value deleted
+    after its last use (arrays: their memory reused while it is in the cache)."""
     needed = _names(result)
     lines = []
     for name, expression, reads in reversed(_TAPE):
         if name in needed:
+            last = sorted({r for r in reads if r not in needed and r[0] == "v"}) if free else ()
+            if last:
+                lines.append(f"    del {', '.join(last)}")
             lines.append(f"    {name} = {expression}")
             needed.update(reads)
     unpack = f"    {', '.join(names)}, = inputs\n" if names else ""
-    return f"def straight(inputs):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
+    return f"def straight({parameters}):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
 
 
 def _names(source: str) -> set:

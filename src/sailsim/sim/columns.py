@@ -1,0 +1,387 @@
+"""Straight-line code of N boats' derivative: the trace of :mod:`sailsim.sim.straight` written out as NumPy
+operations on the boats' ``(N,)`` columns.
+
+For a batch of a few thousand boats, the generic kernels' Python (the :class:`sailsim.physics.frames.Vector`
+algebra, the namespace and memo look-ups, the tests of structural zeros) costs about as much as their
+arithmetic.  The derivative of a loop whose controller is sampled (it reads the held command, not the
+controller) is traced once on symbolic arrays of one boat, as :func:`sailsim.sim.straight.straight` traces
+one boat's loop: the state, the held command, the time, the wind and current, and every per-boat number of
+the boat, the environment and the actuators (an array whose first axis is the batch's) are its inputs,
+every shared number a constant.  Each recorded operation is then written as the same NumPy operation on
+the N boats' columns (``np.where`` for a choice, NumPy's own functions), so the code computes what the
+generic code computes, operation by operation, with the operations that feed no output left out.
+
+The first evaluation is checked against the generic code, number for number: where they differ (an array
+taken for a per-boat one that is not, such as a shared ``(3,)`` triple in a batch of three boats) or where
+the loop does not trace, the generic code runs, as it does for a continuous controller.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import re
+
+import numpy as np
+
+from . import straight as _straight
+from .core import Hold, flow_at
+from .straight import SymArray, TraceError, _code, _kind, _Var
+
+__all__ = ["ColumnsLoop", "columns_code"]
+
+#: The NumPy forms of the templates whose Python forms do not act on arrays element by element.
+_NUMPY_FORMS = {
+    "{1} if {0} else {2}": "_where({0}, {1}, {2})",
+    "not {0}": "_not({0})",
+    "{0} > {1} or ({0} != {0} and {1} == {1})": "_better({0}, {1})",
+    "{0} if {0} > {1} or {0} != {0} else {1}": "_maximum({0}, {1})",
+    "{0} if {0} < {1} or {0} != {0} else {1}": "_minimum({0}, {1})",
+    "float({0})": "_cast({0}, _float)",
+    "bool({0})": "_cast({0}, _bool)",
+    "int({0})": "_cast({0}, _int)",
+    "1 if {0} else 0": "_cast({0} != 0, _int)",
+}
+
+
+def _cast(value, dtype):
+    return np.asarray(value).astype(dtype)
+
+
+def _gather(count: int, shape: tuple, dtype, cells) -> np.ndarray:
+    """The ``(count, *shape)`` array of ``cells`` (each ``(count,)`` or a number, in C order of ``shape``),
+    each column contiguous, as :func:`sailsim.physics.frames.stack` lays out the models' rates."""
+    out = np.empty((len(cells), count), dtype=dtype)
+    for row, cell in zip(out, cells):
+        row[...] = cell
+    return out.T.reshape((count, *shape))
+
+
+def _scalar(value, dtype) -> np.ndarray:
+    """A 0-d output: a value that turned out per boat is not one (the generic code runs)."""
+    value = np.asarray(value, dtype=dtype)
+    if value.ndim:
+        raise ValueError("a per-boat value where the traced boat gave a scalar")
+    return value.reshape(())
+
+
+#: What the generated code calls: NumPy's functions.
+_GLOBALS = {
+    "inf": math.inf, "nan": math.nan, "_pow": np.power, "_atan2": np.arctan2, "_hypot": np.hypot,
+    "_copysign": np.copysign, "_isfinite": np.isfinite, "_isnan": np.isnan, "_sqrt": np.sqrt,
+    "_sin": np.sin, "_cos": np.cos, "_tan": np.tan, "_asin": np.arcsin, "_acos": np.arccos,
+    "_atan": np.arctan, "_exp": np.exp, "_log": np.log, "_tanh": np.tanh, "_where": np.where,
+    "_not": np.logical_not, "_maximum": np.maximum, "_minimum": np.minimum,
+    "_better": lambda a, b: (a > b) | ((a != a) & (b == b)),
+    "_bisect_left": lambda table, v: np.searchsorted(table, v, side="left"),
+    "_bisect_right": lambda table, v: np.searchsorted(table, v, side="right"),
+    "_cast": _cast, "_gather": _gather, "_scalar": _scalar, "_float": np.float64, "_bool": np.bool_,
+    "_int": np.int64, "_copy": copy.copy,
+}
+
+
+def _letter(array: np.ndarray) -> str:
+    if array.dtype.kind not in "fbi":  # unsigned integers wrap around differently
+        raise TraceError(f"an array of dtype {array.dtype}")
+    return {"b": "b", "i": "i"}.get(array.dtype.kind, "f")
+
+
+def _batched(tree, count: int, names: list, columns: list, every: bool):
+    """``tree`` with each array whose first axis has ``count`` entries replaced by a symbolic array of one
+    boat (its columns appended to ``columns``, its cells' names to ``names``), and, with ``every``, each
+    other number or array too (whole, a cell each); the rest (and dataclasses' other fields) as it is."""
+    kind = type(tree)
+    if kind is np.ndarray and tree.ndim and tree.shape[0] == count:
+        cells = np.empty((1, *tree.shape[1:]), dtype=object)
+        letter = _letter(tree)
+        for index in np.ndindex(tree.shape[1:]):
+            names.append(f"a{len(names)}")
+            cells[(0, *index)] = _Var(names[-1], letter)
+            columns.append(tree[(slice(None), *index)])
+        return SymArray(cells)
+    if every and (kind is np.ndarray or kind in (float, int, bool) or isinstance(tree, np.generic)):
+        array = np.asarray(tree)
+        letter = _letter(array)
+        cells = np.empty(array.shape, dtype=object)
+        for index in np.ndindex(array.shape):
+            names.append(f"a{len(names)}")
+            cells[index] = _Var(names[-1], letter)
+            columns.append(array[index])
+        return SymArray(cells)
+    if dataclasses.is_dataclass(tree) and not isinstance(tree, type):
+        changes = {}
+        for f in dataclasses.fields(tree):
+            value = getattr(tree, f.name)
+            new = _batched(value, count, names, columns, every)
+            if new is not value:
+                changes[f.name] = new
+        return dataclasses.replace(tree, **changes) if changes else tree
+    if isinstance(tree, (tuple, list)):
+        items = [_batched(item, count, names, columns, every) for item in tree]
+        if all(a is b for a, b in zip(items, tree)):
+            return tree
+        if kind is list:
+            return items
+        return kind(*items) if hasattr(tree, "_fields") else tuple(items)
+    if kind is dict:
+        return {key: _batched(value, count, names, columns, every) for key, value in tree.items()}
+    return tree
+
+
+def _flat(tree, count: int, columns: list, key: list) -> None:
+    """The columns of ``tree`` in the order of :func:`_batched` with ``every`` (appended to ``columns``) and
+    its structure (to ``key``)."""
+    kind = type(tree)
+    if kind is np.ndarray and tree.ndim and tree.shape[0] == count:
+        key.append(("column", tree.shape[1:], tree.dtype.kind))
+        columns.extend(tree[(slice(None), *index)] for index in np.ndindex(tree.shape[1:]))
+    elif kind is np.ndarray or kind in (float, int, bool) or isinstance(tree, np.generic):
+        array = np.asarray(tree)
+        key.append(("cells", array.shape, array.dtype.kind))
+        columns.extend(array[index] for index in np.ndindex(array.shape))
+    elif isinstance(tree, (tuple, list)):
+        key.append((kind, len(tree)))
+        for item in tree:
+            _flat(item, count, columns, key)
+    elif kind is dict:
+        key.append((dict, tuple(tree)))
+        for item in tree.values():
+            _flat(item, count, columns, key)
+    elif tree is None or kind is str:
+        key.append(tree)
+    else:
+        raise TraceError(f"a leaf of type {kind.__name__}")
+
+
+def _result(tree, constants: dict, given: dict) -> str:
+    """The source of an expression that builds the output ``tree`` for the N boats: an array given as an
+    argument, the argument itself (``_given[i]``, ``given`` mapping the symbolic arguments' ids to their
+    positions); another array of one boat as the ``(N, ...)`` array of its cells' columns (a 0-d one as a
+    0-d array); tuples, named tuples, lists and dicts rebuilt, other leaves constants of the function."""
+    if id(tree) in given:
+        return f"_given[{given[id(tree)]}]"
+    if type(tree) is SymArray:
+        cells = tree.cells
+        kinds = {_kind(c) for c in cells.flat} or {"f"}  # an empty array: float64, as the kernels make it
+        dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
+        if not cells.ndim:
+            return f"_scalar({_code(cells.item())}, {dtype})"
+        if cells.shape[0] != 1:
+            raise TraceError("an output whose first axis is not the boats'")
+        flat = "".join(f"{_code(c)}, " for c in cells.flat)
+        return f"_gather(_count, {cells.shape[1:]!r}, {dtype}, ({flat}))"
+    if isinstance(tree, tuple):
+        items = ", ".join(_result(item, constants, given) for item in tree)
+        if hasattr(tree, "_fields"):
+            name = f"_k{len(constants)}"
+            constants[name] = type(tree)
+            return f"{name}({items})"
+        return f"({items},)"
+    if isinstance(tree, list):
+        return "[" + ", ".join(_result(item, constants, given) for item in tree) + "]"
+    if type(tree) is dict:
+        return "{" + ", ".join(f"{k!r}: {_result(v, constants, given)}" for k, v in tree.items()) + "}"
+    name = f"_k{len(constants)}"
+    constants[name] = copy.deepcopy(tree)
+    return f"_copy({name})"
+
+
+_VALUES = re.compile(r"\b[av][0-9]+\b")
+
+
+def _programs(names: list, slow: int, result: str) -> str:
+    """The source of two functions of the recorded tape: ``prelude(inputs)``, the values that read only the
+    first ``slow`` inputs (the loop's constants and the held command), and ``body(inputs, hoisted,
+    _count, _given)``, which returns ``result`` from those and the other inputs (``_given``: the
+    arguments); each value deleted after its last
+    use (its memory reused while it is in the cache), the operations that feed no output left out."""
+    tape = _straight._TAPE
+    fast = set(names[slow:])
+    for name, _, reads in tape:
+        if any(r in fast for r in reads):
+            fast.add(name)
+
+    def lines(needed: set, wanted, keep: set) -> list:
+        out = []
+        for name, expression, reads in reversed(tape):
+            if name in needed and wanted(name):
+                last = sorted({r for r in reads if r not in needed and r[0] == "v" and r not in keep})
+                if last:
+                    out.append(f"    del {', '.join(last)}")
+                out.append(f"    {name} = {expression}")
+                needed.update(reads)
+        return out[::-1]
+
+    needed = set(_VALUES.findall(result))
+    body = lines(needed, lambda name: name in fast, set())
+    hoisted = sorted((n for n in needed if n[0] == "v" and n not in fast), key=lambda n: int(n[1:]))
+    prelude = lines(set(hoisted), lambda name: True, set(hoisted))
+    unpack = f"    {', '.join(names)}, = inputs\n" if names else ""
+    take = f"    {', '.join(hoisted)}, = hoisted\n" if hoisted else ""
+    return (f"def prelude(inputs):\n{unpack}" + "".join(line + "\n" for line in prelude)
+            + f"    return ({''.join(h + ', ' for h in hoisted)})\n\n\n"
+            + f"def body(inputs, hoisted, _count, _given):\n{unpack}{take}"
+            + "".join(line + "\n" for line in body)
+            + f"    return {result}\n")
+
+
+def columns_code(function, names: list, slow: int, *symbolic):
+    """``function`` traced at the symbolic arguments ``symbolic`` (their inputs ``names``, of which the first
+    ``slow`` change seldom) and written for N boats: ``(prelude, body)`` of :func:`_programs`, ``inputs``
+    the columns and numbers of ``names`` in order."""
+    constants: dict = {}
+    with _straight._RECORDING:
+        del _straight._TAPE[:]
+        _straight._TABLES.clear()
+        _straight._FORMS.update(_NUMPY_FORMS)
+        try:
+            with np.errstate(all="ignore"):  # NumPy's warnings on the constants
+                given = {id(a): i for i, a in enumerate(symbolic) if type(a) is SymArray}
+                source = _programs(names, slow, _result(function(*symbolic), constants, given))
+            constants.update((name, np.asarray(table)) for name, table in _straight._TABLES.items())
+        finally:
+            del _straight._TAPE[:]
+            _straight._TABLES.clear()
+            _straight._FORMS.clear()
+    namespace = {**_GLOBALS, **constants}
+    exec(compile(source, "<sailsim straight-line columns>", "exec"), namespace)  # noqa: S102 - our own code
+    return namespace["prelude"], namespace["body"]
+
+
+def _same(a, b) -> bool:
+    """Whether two output trees hold the same numbers (NaN equal to NaN) in the same structure."""
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        return (type(a) is type(b) and len(a) == len(b)) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict) or isinstance(b, dict):
+        return type(a) is type(b) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if a is None or b is None or isinstance(a, str):
+        return a == b
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
+
+
+def _object(tree, count: int, names: list, columns: list):
+    """A controller (an object of sailsim's, not a dataclass) with its attributes through :func:`_batched`."""
+    if not hasattr(tree, "__dict__") or not type(tree).__module__.startswith("sailsim."):
+        return tree
+    changes = {key: _batched(value, count, names, columns, False) for key, value in vars(tree).items()}
+    changes = {key: value for key, value in changes.items() if value is not getattr(tree, key)}
+    if not changes:
+        return tree
+    new = copy.copy(tree)
+    for key, value in changes.items():
+        setattr(new, key, value)
+    return new
+
+
+class _Columns:
+    """``method(loop, *arguments)`` of the N-boat loop ``loop`` through straight-line NumPy code (module
+    docstring): ``parts``, the names of the loop's attributes whose per-boat arrays are inputs (the rest of
+    them constants); the first ``held`` arguments change seldom (the values that read only them and the
+    loop's constants are computed once per object).  Calling it gives the method's value, or None where the
+    generic code must run."""
+
+    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int):
+        self.loop, self.count, self.method, self.parts, self.held = loop, count, method, parts, held
+        self.functions: dict = {}  # structure of a call's arguments -> its code (False: the generic one)
+        self.last = (None, None, ())  # the last held arguments, the code and the values it hoisted
+
+    def _compile(self, arguments, flows):
+        """``(prelude, body, fixed)``: the code at ``arguments`` (ending with the wind and the current, None
+        for the loop's own constant ones), with the loop's per-boat constants as its first inputs
+        (``fixed``, their columns)."""
+        loop, count = self.loop, self.count
+        traced = copy.copy(loop)
+        traced.check = False
+        names: list = []
+        fixed: list = []
+        for part in self.parts:
+            value = getattr(loop, part)
+            walked = _batched(value, count, names, fixed, False)
+            setattr(traced, part, _object(walked, count, names, fixed) if walked is value else walked)
+        own = [None if given is not None else _batched(flow_at(velocity, 0.0), count, names, fixed, False)
+               for given, velocity in zip(flows, (loop.wind, loop.current))]
+        symbolic = list(_batched(tuple(arguments[:self.held]), count, names, [], True))
+        slow = len(names)
+        symbolic += _batched(tuple(arguments[self.held:]), count, names, [], True)
+
+        def call(*arguments):
+            traced.wind, traced.current = (
+                (lambda _t, v=(given if mine is None else mine): v)
+                for given, mine in zip(arguments[-2:], own))
+            return self.method(traced, *arguments[:-2])
+
+        return (*columns_code(call, names, slow, *symbolic), fixed)
+
+    def _run(self, entry, arguments, columns):
+        prelude, body, fixed = entry
+        held = arguments[:self.held]
+        inputs = fixed + columns
+        last, code, hoisted = self.last
+        if (code is not prelude or len(held) != len(last) or any(a is not b for a, b in zip(held, last))
+                or any(_writeable(a) for a in held)):
+            hoisted = prelude(inputs)
+            self.last = (held, prelude, hoisted)
+        return body(inputs, hoisted, self.count, arguments)
+
+    def __call__(self, t, *arguments):
+        """The method's value at ``arguments`` (``t`` the time, s, for the wind and current), else None."""
+        loop = self.loop
+        flows = [flow_at(v, t) if callable(v) else None for v in (loop.wind, loop.current)]
+        arguments = (*arguments, *flows)
+        columns: list = []
+        key: list = []
+        try:
+            _flat(arguments, self.count, columns, key)
+        except TraceError:
+            return None
+        key = tuple(key)
+        entry = self.functions.get(key)
+        if entry is None:
+            generic = self.method(loop, *arguments[:-2])
+            try:
+                entry = self._compile(arguments, flows)
+                same = _same(self._run(entry, arguments, columns), generic)
+            except Exception:  # untraceable code: the generic code runs it (and raises its own errors)
+                same = False
+            self.functions[key] = entry if same else False
+            return generic
+        if entry is False:
+            return None
+        try:
+            return self._run(entry, arguments, columns)
+        except ValueError:  # a value per boat where the traced boat had one for all
+            return None
+
+
+def _writeable(tree) -> bool:
+    """Whether ``tree`` holds an array that may change in place (its hoisted values then computed again)."""
+    if isinstance(tree, tuple):
+        return any(_writeable(x) for x in tree)
+    return type(tree) is np.ndarray and tree.flags.writeable
+
+
+class ColumnsLoop:
+    """The derivative and the samples of the N-boat :class:`sailsim.sim.core.Loop` ``loop`` (N >= 2, a
+    sampled controller: the derivative reads its held command, not the controller) through straight-line
+    NumPy code (module docstring), the loop's own methods where that cannot run: the same numbers.  What
+    reads only the held command and the loop's constants is computed once per command."""
+
+    def __init__(self, loop, count: int):
+        self.loop = loop
+        plant = ("boat", "environment", "actuators")
+        self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
+            t, y, Hold(None, None, command)), plant, 1)
+        self._sample = _Columns(loop, count, type(loop).sample, (*plant, "controller", "sensors"), 0)
+
+    def derivative(self, t, y, hold):
+        """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative`."""
+        out = self._rates(t, hold.command, t, y)
+        return self.loop.derivative(t, y, hold) if out is None else out[0]
+
+    def sample(self, t, y, hold):
+        """``(y, hold)`` after the controller's sample at ``t`` (s), as
+        :meth:`sailsim.sim.core.Loop.sample`."""
+        out = self._sample(t, t, y, hold)
+        return self.loop.sample(t, y, hold) if out is None else out

@@ -1,0 +1,112 @@
+"""N boats' straight-line NumPy code (sailsim.sim.columns) gives the generic array code's numbers, bit for
+bit, and gives way to it where it cannot run."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sailsim.control import scenario_controller
+from sailsim.io import load_scenario
+from sailsim.physics.frames import wind_velocity
+from sailsim.scenario import HeadingControl
+from sailsim.sim import columns, simulate_batch, simulate_scenarios
+from sailsim.sim.batch import _Engine
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def cases(name: str, count: int = 3) -> list:
+    """``count`` scenarios of an example, its heading controller sampled at 10 Hz, that differ in wind
+    direction, sail area and (with a heading controller) the gain k1."""
+    base = load_scenario(EXAMPLES / f"{name}.toml")
+    control = base.control
+    if isinstance(control, HeadingControl):
+        control = dataclasses.replace(control, sampling=10.0)
+    out = []
+    for k in range(count):
+        sail = dataclasses.replace(base.boat.sail, area=base.boat.sail.area * (1 + 0.1 * k))
+        law = control
+        if isinstance(control, HeadingControl):
+            law = dataclasses.replace(control, k1=control.k1 + 0.5 * k)
+        wind = dataclasses.replace(base.wind, direction=base.wind.direction + 0.2 * k)
+        out.append(dataclasses.replace(base, boat=dataclasses.replace(base.boat, sail=sail), control=law,
+                                       t_final=20.0, wind=wind))
+    return out
+
+
+def runs(scenarios, monkeypatch):
+    """The batch through the columns code, and through the generic code; whether each call of the columns
+    code ran it (True) or left the call to the generic code (False)."""
+    ran = []
+    call = columns._Columns.__call__
+
+    def spy(self, *arguments):
+        out = call(self, *arguments)
+        ran.append(out is not None)
+        return out
+
+    with monkeypatch.context() as patch:
+        patch.setattr(columns._Columns, "__call__", spy)
+        fast = simulate_scenarios(scenarios, dt=0.1, record_every=10)
+    with monkeypatch.context() as patch:
+        patch.setattr(_Engine, "columns", lambda self: None)
+        generic = simulate_scenarios(scenarios, dt=0.1, record_every=10)
+    return fast, generic, ran
+
+
+def same(fast, generic) -> None:
+    for name in ("states", "delta_s", "delta_r", "final", "success", "t_failed"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(generic, name), err_msg=name)
+    for name in ("means", "outputs", "final_outputs"):
+        assert getattr(fast, name).keys() == getattr(generic, name).keys()
+        for key, value in getattr(generic, name).items():
+            np.testing.assert_array_equal(getattr(fast, name)[key], value, err_msg=f"{name}[{key}]")
+
+
+@pytest.mark.parametrize("name", ["step_response", "gusty_course", "beam_reach", "triangle"])
+def test_a_batch_through_the_columns_code_is_the_generic_batch_number_for_number(name, monkeypatch):
+    """Per-boat winds, sail areas and gains; a gusty wind (a function of time); an open loop; a mission's
+    guidance: the same states, angles, means and controller outputs, and the columns code ran every call
+    (the first of each kind checked against the generic code)."""
+    fast, generic, ran = runs(cases(name), monkeypatch)
+    same(fast, generic)
+    assert ran and all(ran)
+
+
+def test_a_per_boat_array_that_is_not_one_leaves_the_call_to_the_generic_code():
+    """A shared (3,) triple in a batch of three boats looks like per-boat numbers: the check of the first
+    call against the generic code finds it, and the generic code runs the derivative."""
+    case = load_scenario(EXAMPLES / "step_response.toml")
+    control = dataclasses.replace(case.control, sampling=10.0)
+    hull = dataclasses.replace(case.boat.hull, resistance_linear=np.array([0.2, 2.0, 0.5]))
+    boat = dataclasses.replace(case.boat, hull=hull)
+    state0 = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (3, 1))
+    wind = wind_velocity(5.0, np.array([-0.2, 0.0, 0.2]))
+    options = dict(t_final=5.0, dt=0.1, wind=wind, controller=scenario_controller(control, None, boat,
+                                                                                 case.environment))
+    engine = _Engine("3dof", boat, state0, method="rk4", environment=case.environment, current=np.zeros(3),
+                     delta_s=0.0, delta_r=0.0, actuators=None, sensors=None, exact=True, record_every=None,
+                     mean_window=0.0, mean_columns=(), **options)
+    y, hold = engine.begin(state0)
+    code = engine.columns()
+    np.testing.assert_array_equal(code.derivative(0.0, y, hold), engine.derivative(0.0, y, hold))
+    assert list(code._rates.functions.values()) == [False]
+    shared = dataclasses.replace(boat, hull=dataclasses.replace(hull, resistance_linear=(0.2, 2.0, 0.5)))
+    np.testing.assert_array_equal(simulate_batch("3dof", boat, state0, **options).final,
+                                  simulate_batch("3dof", shared, state0, **options).final)
+
+
+def test_a_continuous_controller_or_one_boat_runs_without_the_columns_code():
+    """The continuous controller's flow is read at every stage: the derivative reads the controller."""
+    case = load_scenario(EXAMPLES / "step_response.toml")
+    state0 = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (2, 1))
+    for control, count in ((case.control, 2), (dataclasses.replace(case.control, sampling=10.0), 1)):
+        engine = _Engine("3dof", case.boat, state0[:count], t_final=1.0, dt=0.1, method="rk4",
+                         environment=case.environment, wind=np.array([-5.0, 0.0, 0.0]), current=np.zeros(3),
+                         delta_s=0.0, delta_r=0.0, controller=scenario_controller(control, None, case.boat,
+                                                                                  case.environment),
+                         actuators=None, sensors=None, exact=True, record_every=None, mean_window=0.0,
+                         mean_columns=())
+        assert engine.columns() is None
