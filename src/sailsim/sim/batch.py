@@ -289,7 +289,10 @@ class _Engine(Loop):
         elif xp is np and self.columns() is not None:
             derivative = self.columns().derivative
         new = rk_step(lambda s, z: derivative(s, z, hold), t_new - self.dt, y, self.dt, self.method)
-        bad = ~xp.all(xp.isfinite(new), axis=1) & ~failed
+        finite = xp.all(xp.isfinite(new), axis=1)
+        if xp is np and finite.all() and not failed.any():  # NumPy, all well: nothing to select
+            return new, failed, t_failed
+        bad = ~finite & ~failed
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
 

@@ -51,7 +51,13 @@ def _cast(value, dtype):
 
 def _gather(count: int, shape: tuple, dtype, cells) -> np.ndarray:
     """The ``(count, *shape)`` array of ``cells`` (each ``(count,)`` or a number, in C order of ``shape``),
-    each column contiguous, as :func:`sailsim.physics.frames.stack` lays out the models' rates."""
+    each column contiguous, as :func:`sailsim.physics.frames.stack` lays out the models' rates; one
+    ``(count,)`` cell that the code computed (an array of its own, not an input's view) as it is."""
+    if not shape:
+        cell = cells[0]
+        if (type(cell) is np.ndarray and cell.shape == (count,) and cell.dtype == dtype
+                and cell.flags.owndata):
+            return cell
     out = np.empty((len(cells), count), dtype=dtype)
     for row, cell in zip(out, cells):
         row[...] = cell
@@ -232,8 +238,7 @@ def columns_code(function, names: list, slow: int, *symbolic):
     the columns and numbers of ``names`` in order."""
     constants: dict = {}
     with _straight._RECORDING:
-        del _straight._TAPE[:]
-        _straight._TABLES.clear()
+        _straight._reset()
         _straight._FORMS.update(_NUMPY_FORMS)
         try:
             with np.errstate(all="ignore"):  # NumPy's warnings on the constants
@@ -241,8 +246,7 @@ def columns_code(function, names: list, slow: int, *symbolic):
                 source = _programs(names, slow, _result(function(*symbolic), constants, given))
             constants.update((name, np.asarray(table)) for name, table in _straight._TABLES.items())
         finally:
-            del _straight._TAPE[:]
-            _straight._TABLES.clear()
+            _straight._reset()
             _straight._FORMS.clear()
     namespace = {**_GLOBALS, **constants}
     exec(compile(source, "<sailsim straight-line columns>", "exec"), namespace)  # noqa: S102 - our own code
@@ -372,16 +376,20 @@ class ColumnsLoop:
         self.loop = loop
         plant = ("boat", "environment", "actuators")
         self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
-            t, y, Hold(None, None, command)), plant, 1)
+            t, y, Hold(None, None, command))[0], plant, 1)
         self._sample = _Columns(loop, count, type(loop).sample, (*plant, "controller", "sensors"), 0)
 
     def derivative(self, t, y, hold):
         """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative`."""
         out = self._rates(t, hold.command, t, y)
-        return self.loop.derivative(t, y, hold) if out is None else out[0]
+        return self.loop.derivative(t, y, hold) if out is None else out
 
     def sample(self, t, y, hold):
         """``(y, hold)`` after the controller's sample at ``t`` (s), as
         :meth:`sailsim.sim.core.Loop.sample`."""
         out = self._sample(t, t, y, hold)
-        return self.loop.sample(t, y, hold) if out is None else out
+        if out is None:
+            return self.loop.sample(t, y, hold)
+        for angle in out[1].command:  # arrays of this code's, read-only as the loop's clip makes them
+            angle.flags.writeable = False
+        return out

@@ -80,12 +80,26 @@ def _kind(x) -> str:
 _FORMS: dict = {}
 
 
+_SEEN: dict = {}  # the recorded operations by expression: one computed again is the value recorded
+
+
+def _reset() -> None:
+    """An empty record: no operations, tables or expressions seen."""
+    del _TAPE[:]
+    _TABLES.clear()
+    _SEEN.clear()
+    _NEGATED.clear()
+
+
 def _emit(kind: str, template: str, *operands) -> _Var:
+    expression = _FORMS.get(template, template).format(*map(_code, operands))
+    known = _SEEN.get(expression)
+    if known is not None:
+        return known
     name = f"v{len(_TAPE)}"
-    template = _FORMS.get(template, template)
-    _TAPE.append((name, template.format(*map(_code, operands)),
-                  [o.name for o in operands if type(o) is _Var]))
-    return _Var(name, kind)
+    _TAPE.append((name, expression, [o.name for o in operands if type(o) is _Var]))
+    _SEEN[expression] = value = _Var(name, kind)
+    return value
 
 
 def _element(template: str, fold, kind=None):
@@ -134,13 +148,58 @@ def _bitwise(symbol: str, fold):
     return np.frompyfunc(element, 2, 1)
 
 
-_ADD = _element("{0} + {1}", np.add)
-_SUB = _element("{0} - {1}", np.subtract)
+_PLUS = _element("{0} + {1}", np.add)
+_MINUS = _element("{0} - {1}", np.subtract)
+_NEGATE = _element("-{0}", np.negative)
+_NEGATED: dict = {}  # the name of a recorded negation of a float -> the value negated
+
+
+def _negative(a):
+    out = _NEGATE(a)
+    if type(out) is _Var and type(a) is _Var and a.kind == "f":
+        _NEGATED[out.name] = a
+    return out
+
+
+def _negated(x, other):
+    """What the recorded float ``x`` negates, where ``other`` is a float too, else None."""
+    return _NEGATED.get(x.name) if type(x) is _Var and _kind(other) == "f" else None
+
+
+def _add(a, b):
+    """``a + b``; ``a + (-x)`` and ``(-x) + a`` as ``a - x``, the same number (IEEE 754 defines the
+    difference so, and addition commutes)."""
+    if (x := _negated(b, a)) is not None:
+        return _MINUS(a, x)
+    if (x := _negated(a, b)) is not None:
+        return _MINUS(b, x)
+    return _PLUS(a, b)
+
+
+def _subtract(a, b):
+    """``a - b``; ``a - (-x)`` as ``a + x``, the same number."""
+    if (x := _negated(b, a)) is not None:
+        return _PLUS(a, x)
+    return _MINUS(a, b)
+
+
+_ADD = np.frompyfunc(_add, 2, 1)
+_SUB = np.frompyfunc(_subtract, 2, 1)
 _MUL = _element("{0} * {1}", np.multiply)
 _DIV = _element("{0} / {1}", np.true_divide, "f")
-_MOD = _element("{0} % {1}", np.remainder)
+_REMAINDER = _element("{0} % {1}", np.remainder)
+
+
+def _modulo(a, b):
+    """``a % b``; an integer's remainder of 1 or -1 is 0 (a sampled controller's count every sample)."""
+    if type(a) is _Var and a.kind in "ib" and type(b) is not _Var and _kind(b) == "i" and abs(int(b)) == 1:
+        return 0
+    return _REMAINDER(a, b)
+
+
+_MOD = np.frompyfunc(_modulo, 2, 1)
 _POW = np.frompyfunc(_power, 2, 1)
-_NEG = _element("-{0}", np.negative)
+_NEG = np.frompyfunc(_negative, 1, 1)
 _ABS = _element("abs({0})", np.abs)
 _INVERT = np.frompyfunc(_invert, 1, 1)
 _AND, _OR, _XOR = (_bitwise(s, f) for s, f in (("&", np.bitwise_and), ("|", np.bitwise_or),
@@ -604,15 +663,13 @@ def straight(function, *args):
     symbolic = [_symbolic(a, names) for a in args]
     constants: dict = {}
     with _RECORDING:
-        del _TAPE[:]
-        _TABLES.clear()
+        _reset()
         try:
             with np.errstate(all="ignore"):  # NumPy's warnings on the constants
                 source = _source(names, _result(function(*symbolic), constants))
             constants.update(_TABLES)
         finally:
-            del _TAPE[:]
-            _TABLES.clear()
+            _reset()
     namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool,
                  "_int": np.int64, "_copy": copy.copy}
     exec(compile(source, "<sailsim straight-line loop>", "exec"), namespace)  # noqa: S102 - our own code
