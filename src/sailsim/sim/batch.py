@@ -160,6 +160,8 @@ def stack_dataclasses(objs, _path: str = ""):
     some and a number in others) raise ValueError naming the field.
     """
     objs = list(objs)
+    if all(o is objs[0] for o in objs):  # one object (the scenarios of a sweep share what it does not sweep)
+        return objs[0]
     changes = {}
     for f in dataclasses.fields(objs[0]):
         values = [getattr(o, f.name) for o in objs]

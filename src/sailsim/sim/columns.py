@@ -136,17 +136,27 @@ def _batched(tree, count: int, names: list, columns: list, every: bool):
 
 
 def _flat(tree, count: int, columns: list, key: list) -> None:
-    """The columns of ``tree`` in the order of :func:`_batched` with ``every`` (appended to ``columns``) and
-    its structure (to ``key``)."""
+    """The columns of ``tree`` in the order of :func:`_batched` with ``every`` (appended to ``columns``: views
+    of the arrays, numbers as NumPy's) and its structure (to ``key``)."""
     kind = type(tree)
-    if kind is np.ndarray and tree.ndim and tree.shape[0] == count:
-        key.append(("column", tree.shape[1:], tree.dtype.kind))
-        columns.extend(tree[(slice(None), *index)] for index in np.ndindex(tree.shape[1:]))
-    elif kind is np.ndarray or kind in (float, int, bool) or isinstance(tree, np.generic):
-        array = np.asarray(tree)
-        key.append(("cells", array.shape, array.dtype.kind))
-        columns.extend(array[index] for index in np.ndindex(array.shape))
-    elif isinstance(tree, (tuple, list)):
+    if kind is np.ndarray:
+        shape = tree.shape
+        if shape and shape[0] == count:
+            key.append(("column", shape[1:], tree.dtype.kind))
+            if len(shape) == 1:
+                columns.append(tree[:])
+            elif len(shape) == 2:
+                columns.extend([tree[:, j] for j in range(shape[1])])
+            else:
+                columns.extend(tree[(slice(None), *index)] for index in np.ndindex(shape[1:]))
+        else:
+            key.append(("cells", shape, tree.dtype.kind))
+            columns.extend(tree[index] for index in np.ndindex(shape))
+    elif kind is float or kind is int or kind is bool or isinstance(tree, np.generic):
+        value = np.asarray(tree)
+        key.append(("cells", (), value.dtype.kind))
+        columns.append(value[()])
+    elif kind is tuple or kind is list or isinstance(tree, tuple):
         key.append((kind, len(tree)))
         for item in tree:
             _flat(item, count, columns, key)
