@@ -93,12 +93,12 @@ def _reset() -> None:
 
 def _emit(kind: str, template: str, *operands) -> _Var:
     expression = _FORMS.get(template, template).format(*map(_code, operands))
-    known = _SEEN.get(expression)
+    known = _SEEN.get((kind, expression))
     if known is not None:
         return known
     name = f"v{len(_TAPE)}"
     _TAPE.append((name, expression, [o.name for o in operands if type(o) is _Var]))
-    _SEEN[expression] = value = _Var(name, kind)
+    _SEEN[kind, expression] = value = _Var(name, kind)
     return value
 
 
