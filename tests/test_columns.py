@@ -51,7 +51,7 @@ def runs(scenarios, monkeypatch):
         patch.setattr(columns._Columns, "__call__", spy)
         fast = simulate_scenarios(scenarios, dt=0.1, record_every=10)
     with monkeypatch.context() as patch:
-        patch.setattr(_Engine, "columns", lambda self: None)
+        patch.setattr(_Engine, "use_columns", lambda self: None)
         generic = simulate_scenarios(scenarios, dt=0.1, record_every=10)
     return fast, generic, ran
 
@@ -90,7 +90,8 @@ def test_a_per_boat_array_that_is_not_one_leaves_the_call_to_the_generic_code():
                      delta_s=0.0, delta_r=0.0, actuators=None, sensors=None, exact=True, record_every=None,
                      mean_window=0.0, mean_columns=(), **options)
     y, hold = engine.begin(state0)
-    code = engine.columns()
+    engine.use_columns()
+    code = engine.columns
     np.testing.assert_array_equal(code.derivative(0.0, y, hold), engine.derivative(0.0, y, hold))
     assert list(code._rates.functions.values()) == [False]
     shared = dataclasses.replace(boat, hull=dataclasses.replace(hull, resistance_linear=(0.2, 2.0, 0.5)))
@@ -109,4 +110,5 @@ def test_a_continuous_controller_or_one_boat_runs_without_the_columns_code():
                                                                                   case.environment),
                          actuators=None, sensors=None, exact=True, record_every=None, mean_window=0.0,
                          mean_columns=())
-        assert engine.columns() is None
+        engine.use_columns()
+        assert "columns" not in vars(engine)

@@ -288,8 +288,8 @@ class _Engine(Loop):
             if "straight" not in self.__dict__:
                 self.straight = StraightLoop(self)
             derivative = self.straight.derivative
-        elif xp is np and self.columns() is not None:
-            derivative = self.columns().derivative
+        elif xp is np and "columns" in self.__dict__:
+            derivative = self.columns.derivative
         new = rk_step(lambda s, z: derivative(s, z, hold), t_new - self.dt, y, self.dt, self.method)
         finite = xp.all(xp.isfinite(new), axis=1)
         if xp is np and finite.all() and not failed.any():  # NumPy, all well: nothing to select
@@ -298,14 +298,12 @@ class _Engine(Loop):
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
 
-    def columns(self) -> ColumnsLoop | None:
-        """N boats' straight-line NumPy code (:class:`sailsim.sim.columns.ColumnsLoop`) where the controller
-        is sampled (N >= 2), else None; made at the first call of the NumPy driver (not an attribute before:
-        the JAX engine's attributes are its compiled run's key)."""
-        if "numpy_columns" not in self.__dict__:
-            self.numpy_columns = (ColumnsLoop(self, self.count) if self.count > 1 and not self.continuous
-                                  else None)
-        return self.numpy_columns
+    def use_columns(self) -> None:
+        """Run N boats' derivative and samples through straight-line NumPy code (``self.columns``, a
+        :class:`sailsim.sim.columns.ColumnsLoop`) where the controller is sampled (N >= 2): the NumPy
+        driver's choice, made there (the JAX engine's attributes are its compiled run's key)."""
+        if self.count > 1 and not self.continuous:
+            self.columns = ColumnsLoop(self, self.count)
 
     def summands(self, t, y, hold):
         """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""
@@ -366,6 +364,8 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                      actuators=actuators, sensors=sensors, exact=exact, record_every=record_every,
                      mean_window=mean_window, mean_columns=mean_columns)
     count, n_steps = engine.count, engine.n_steps
+    engine.use_columns()
+    sampler = getattr(engine, "columns", engine)
     keep_freed_memory()
     failed, t_failed = np.zeros(count, dtype=bool), np.full(count, math.nan)
     with np.errstate(all="ignore"):
@@ -380,7 +380,7 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                 if engine.every_sensor and step % engine.every_sensor == 0:
                     hold = engine.measure(t, y, hold, step // engine.every_sensor)
                 if engine.every and step % engine.every == 0:
-                    y, hold = (engine.columns() or engine).sample(t, y, hold)
+                    y, hold = sampler.sample(t, y, hold)
                     bad_time = engine.flag_commands(bad_time, t, y, hold)
             if record_every and step % record_every == 0:
                 rows.append(engine.row(t, y, hold))
