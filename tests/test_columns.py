@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 def cases(name: str, count: int = 3) -> list:
     """``count`` scenarios of an example, its heading controller sampled at 10 Hz, that differ in wind
-    direction, sail area and (with a heading controller) the gain k1."""
+    direction, sail area and (with a heading controller) the gain k1 and the reference's headings."""
     base = load_scenario(EXAMPLES / f"{name}.toml")
     control = base.control
     if isinstance(control, HeadingControl):
@@ -30,6 +30,10 @@ def cases(name: str, count: int = 3) -> list:
         law = control
         if isinstance(control, HeadingControl):
             law = dataclasses.replace(control, k1=control.k1 + 0.5 * k)
+        if isinstance(control, HeadingControl) and control.reference is not None:  # (N, k) headings
+            reference = dataclasses.replace(control.reference,
+                                            headings=tuple(h + 0.1 * k for h in control.reference.headings))
+            law = dataclasses.replace(law, reference=reference)
         wind = dataclasses.replace(base.wind, direction=base.wind.direction + 0.2 * k)
         out.append(dataclasses.replace(base, boat=dataclasses.replace(base.boat, sail=sail), control=law,
                                        t_final=20.0, wind=wind))

@@ -1,5 +1,5 @@
-"""Straight-line code of N boats' derivative: the trace of :mod:`sailsim.sim.straight` written out as NumPy
-operations on the boats' ``(N,)`` columns.
+"""Straight-line code of N boats' derivative and samples: the trace of :mod:`sailsim.sim.straight` written
+out as NumPy operations on the boats' ``(N,)`` columns.
 
 For a batch of a few thousand boats, the generic kernels' Python (the :class:`sailsim.physics.frames.Vector`
 algebra, the namespace and memo look-ups, the tests of structural zeros) costs about as much as their
@@ -88,15 +88,28 @@ _GLOBALS = {
 
 
 def _letter(array: np.ndarray) -> str:
+    """The kind of a recorded input of ``array``'s cells: "f", "i" or "b"."""
     if array.dtype.kind not in "fbi":  # unsigned integers wrap around differently
         raise TraceError(f"an array of dtype {array.dtype}")
     return {"b": "b", "i": "i"}.get(array.dtype.kind, "f")
 
 
-def _batched(tree, count: int, names: list, columns: list, every: bool):
+def _batched(tree, count: int, names: list, columns: list, every: bool, seen: dict | None = None):
     """``tree`` with each array whose first axis has ``count`` entries replaced by a symbolic array of one
     boat (its columns appended to ``columns``, its cells' names to ``names``), and, with ``every``, each
-    other number or array too (whole, a cell each); the rest (and dataclasses' other fields) as it is."""
+    other number or array too (whole, a cell each); the rest (and dataclasses' other fields) as it is.
+    Without ``every``, sailsim's objects (a controller, its reference) are walked attribute by attribute
+    too, each once (``seen``: id -> its replacement, so that an object met twice is one)."""
+    if seen is None:
+        seen = {}
+    if id(tree) in seen:
+        return seen[id(tree)][1]
+    out = _walked(tree, count, names, columns, every, seen)
+    seen[id(tree)] = (tree, out)  # the tree held: its id is not reused while the walk goes on
+    return out
+
+
+def _walked(tree, count: int, names: list, columns: list, every: bool, seen: dict):
     kind = type(tree)
     if kind is np.ndarray and tree.ndim and tree.shape[0] == count:
         cells = np.empty((1, *tree.shape[1:]), dtype=object)
@@ -119,19 +132,29 @@ def _batched(tree, count: int, names: list, columns: list, every: bool):
         changes = {}
         for f in dataclasses.fields(tree):
             value = getattr(tree, f.name)
-            new = _batched(value, count, names, columns, every)
+            new = _batched(value, count, names, columns, every, seen)
             if new is not value:
                 changes[f.name] = new
         return dataclasses.replace(tree, **changes) if changes else tree
     if isinstance(tree, (tuple, list)):
-        items = [_batched(item, count, names, columns, every) for item in tree]
+        items = [_batched(item, count, names, columns, every, seen) for item in tree]
         if all(a is b for a, b in zip(items, tree)):
             return tree
         if kind is list:
             return items
         return kind(*items) if hasattr(tree, "_fields") else tuple(items)
     if kind is dict:
-        return {key: _batched(value, count, names, columns, every) for key, value in tree.items()}
+        return {key: _batched(value, count, names, columns, every, seen) for key, value in tree.items()}
+    if not every and hasattr(tree, "__dict__") and kind.__module__.startswith("sailsim."):
+        changes = {key: _batched(value, count, names, columns, every, seen)
+                   for key, value in vars(tree).items()}
+        changes = {key: value for key, value in changes.items() if value is not getattr(tree, key)}
+        if not changes:
+            return tree
+        new = copy.copy(tree)
+        for key, value in changes.items():
+            setattr(new, key, value)
+        return new
     return tree
 
 
@@ -204,6 +227,9 @@ def _result(tree, constants: dict, given: dict) -> str:
 
 
 _VALUES = re.compile(r"\b[av][0-9]+\b")
+#: The most operations of a trace: more (an array of the N boats read as a constant, so traced for each
+#: boat) and the generic code runs.
+_MAX_OPERATIONS = 20_000
 
 
 def _programs(names: list, slow: int, result: str) -> str:
@@ -250,6 +276,7 @@ def columns_code(function, names: list, slow: int, *symbolic):
     with _straight._RECORDING:
         _straight._reset()
         _straight._FORMS.update(_NUMPY_FORMS)
+        _straight._LIMIT[0] = _MAX_OPERATIONS
         try:
             with np.errstate(all="ignore"):  # NumPy's warnings on the constants
                 given = {id(a): i for i, a in enumerate(symbolic) if type(a) is SymArray}
@@ -258,6 +285,7 @@ def columns_code(function, names: list, slow: int, *symbolic):
         finally:
             _straight._reset()
             _straight._FORMS.clear()
+            _straight._LIMIT[0] = math.inf
     namespace = {**_GLOBALS, **constants}
     exec(compile(source, "<sailsim straight-line columns>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace["prelude"], namespace["body"]
@@ -273,20 +301,6 @@ def _same(a, b) -> bool:
         return a == b
     a, b = np.asarray(a), np.asarray(b)
     return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
-
-
-def _object(tree, count: int, names: list, columns: list):
-    """A controller (an object of sailsim's, not a dataclass) with its attributes through :func:`_batched`."""
-    if not hasattr(tree, "__dict__") or not type(tree).__module__.startswith("sailsim."):
-        return tree
-    changes = {key: _batched(value, count, names, columns, False) for key, value in vars(tree).items()}
-    changes = {key: value for key, value in changes.items() if value is not getattr(tree, key)}
-    if not changes:
-        return tree
-    new = copy.copy(tree)
-    for key, value in changes.items():
-        setattr(new, key, value)
-    return new
 
 
 class _Columns:
@@ -310,10 +324,9 @@ class _Columns:
         traced.check = False
         names: list = []
         fixed: list = []
+        seen: dict = {}
         for part in self.parts:
-            value = getattr(loop, part)
-            walked = _batched(value, count, names, fixed, False)
-            setattr(traced, part, _object(walked, count, names, fixed) if walked is value else walked)
+            setattr(traced, part, _batched(getattr(loop, part), count, names, fixed, False, seen))
         own = [None if given is not None else _batched(flow_at(velocity, 0.0), count, names, fixed, False)
                for given, velocity in zip(flows, (loop.wind, loop.current))]
         symbolic = list(_batched(tuple(arguments[:self.held]), count, names, [], True))

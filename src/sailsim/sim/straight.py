@@ -76,8 +76,10 @@ def _kind(x) -> str:
     return "i" if isinstance(x, (int, np.integer)) else "f"
 
 
-#: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one.
+#: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one,
+#: and the most operations a record may hold.
 _FORMS: dict = {}
+_LIMIT = [math.inf]
 
 
 _SEEN: dict = {}  # the recorded operations by expression: one computed again is the value recorded
@@ -96,6 +98,8 @@ def _emit(kind: str, template: str, *operands) -> _Var:
     known = _SEEN.get((kind, expression))
     if known is not None:
         return known
+    if len(_TAPE) >= _LIMIT[0]:
+        raise TraceError(f"more than {_LIMIT[0]} operations")
     name = f"v{len(_TAPE)}"
     _TAPE.append((name, expression, [o.name for o in operands if type(o) is _Var]))
     _SEEN[kind, expression] = value = _Var(name, kind)
