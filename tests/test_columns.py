@@ -116,3 +116,19 @@ def test_a_continuous_controller_or_one_boat_runs_without_the_columns_code():
                          mean_columns=())
         engine.use_columns()
         assert "columns" not in vars(engine)
+
+
+def test_a_trace_too_long_to_write_out_is_refused():
+    """An array of the N boats met as a constant is traced cell by cell: past the bound, no code."""
+    from sailsim.sim.straight import SymArray, TraceError, _Var
+
+    x = SymArray(np.array([_Var("a0", "f")], dtype=object))
+
+    def long(x):
+        for _ in range(columns._MAX_OPERATIONS + 1):
+            x = x * 1.5
+        return x
+
+    with pytest.raises(TraceError, match="more than 20000 operations"):
+        columns.columns_code(long, ["a0"], 0, x)
+    assert columns.columns_code(lambda x: x * 1.5, ["a0"], 0, x)[1]([np.ones(2)], (), 2, ())[0] == 1.5
