@@ -243,4 +243,9 @@ def test_a_chunk_reads_the_unswept_parts_once_and_every_swept_field_as_a_file_do
     boats = [read({**base, "environment": {"rho_water": rho}}).boat for rho in (1025.0, 1000.0)]
     assert boats[0].six_dof.displaced_volume != boats[1].six_dof.displaced_volume
     assert boats[1] == scenario_from_dict({**base, "environment": {"rho_water": 1000.0}}).boat
+    # the initial state read again when the model varies: the 4-DOF model has a roll
+    models = load_sweep(write_sweep(tmp_path, '[[axis]]\nfield = "model"\nvalues = ["3dof", "4dof"]\n'))
+    read = case_reader(models)
+    initials = [case_scenario(models, i, read)[0].initial for i in range(2)]
+    assert "phi" not in initials[0] and initials[1]["phi"] == 0.0 and initials[1]["u"] == 1.0
     assert boats[0].six_dof.displaced_volume == pytest.approx(boats[0].hull.m / 1025.0)

@@ -596,7 +596,7 @@ def scenario_from_dict(data: dict, file: str = "<scenario>", base_dir: str | Pat
 _PART_KEYS = {"environment": ("environment",), "mission": ("mission",), "wind": ("wind",),
               "boat": ("boat", "environment"), "current": ("current",), "control": ("control", "mission"),
               "actuators": ("actuators",), "solver": ("solver",), "sensors": ("sensors",),
-              "rows": ("t_final", "output_dt")}
+              "rows": ("t_final", "output_dt"), "initial": ("initial", "model", "actuators")}
 _TABLE_PARTS = ("actuators", "solver", "sensors")
 
 
@@ -604,8 +604,9 @@ def scenario_reader(file: str, base_dir: str | Path, varying) -> typing.Callable
     """:func:`scenario_from_dict` for many tables that differ only in the top-level keys ``varying``
     (``"wind"``, ``"boat"``, ``"t_final"``: those of the fields swept): each table read with the same
     checks and errors, except that a part that reads none of ``varying`` (the environment, boat, wind,
-    current, mission, control, actuators, solver or sensors, and the check that the output rows fit in
-    memory: :data:`_PART_KEYS`) is read once, from the first table read without an error, and reused."""
+    current, mission, control, actuators, solver, sensors or initial state, and the check that the output
+    rows fit in memory: :data:`_PART_KEYS`) is read once, from the first table read without an error, and
+    reused."""
     varying, kept, base_dir = set(varying), {}, Path(base_dir)
     reused = [name for name, keys in _PART_KEYS.items() if not varying.intersection(keys)]
 
@@ -644,7 +645,7 @@ def _scenario_of(data: dict, file: str, base_dir: Path, known: dict, parts: dict
                                                     "constant", CURRENT_MODELS)),
         "mission": mission,
         "control": part("control", lambda: _control_from_table(data.get("control", {}), file, mission)),
-        "initial": {},  # needs the model and actuators: read below
+        "initial": dict(known.get("initial", {})),  # needs the model and actuators: read below if not known
         **{name: known[name] for name in _TABLE_PARTS if name in known},
     }
     scenario = from_table(Scenario, data, file, "", given)
@@ -663,8 +664,12 @@ def _scenario_of(data: dict, file: str, base_dir: Path, known: dict, parts: dict
     if origin is not None and not (-90 < origin[0] < 90 and -180 <= origin[1] <= 180):
         raise InputError(file, "origin", list(origin),
                          "[latitude, longitude] in degrees, latitude in (-90, 90), longitude in [-180, 180]")
-    initial = _initial_from_table(data.get("initial", {}), scenario.model, scenario.actuators.kind, file)
-    scenario = dataclasses.replace(scenario, initial=initial)
+    if "initial" in known:
+        parts["initial"] = known["initial"]
+    else:
+        initial = part("initial", lambda: _initial_from_table(data.get("initial", {}), scenario.model,
+                                                              scenario.actuators.kind, file))
+        scenario = dataclasses.replace(scenario, initial=dict(initial))
     _check_angles(scenario, file)
     return scenario
 
