@@ -314,6 +314,7 @@ class _Columns:
         self.loop, self.count, self.method, self.parts, self.held = loop, count, method, parts, held
         self.functions: dict = {}  # structure of a call's arguments -> its code (False: the generic one)
         self.last = (None, None, ())  # the last held arguments, the code and the values it hoisted
+        self.constant_flows = not (callable(loop.wind) or callable(loop.current))
 
     def _compile(self, arguments, flows):
         """``(prelude, body, fixed)``: the code at ``arguments`` (ending with the wind and the current, None
@@ -347,7 +348,7 @@ class _Columns:
         inputs = fixed + columns
         last, code, hoisted = self.last
         if (code is not prelude or len(held) != len(last) or any(a is not b for a, b in zip(held, last))
-                or any(_writeable(a) for a in held)):
+                or _writeable(held)):
             hoisted = prelude(inputs)
             self.last = (held, prelude, hoisted)
         return body(inputs, hoisted, self.count, arguments)
@@ -355,7 +356,8 @@ class _Columns:
     def __call__(self, t, *arguments):
         """The method's value at ``arguments`` (``t`` the time, s, for the wind and current), else None."""
         loop = self.loop
-        flows = [flow_at(v, t) if callable(v) else None for v in (loop.wind, loop.current)]
+        flows = (None, None) if self.constant_flows else [flow_at(v, t) if callable(v) else None
+                                                           for v in (loop.wind, loop.current)]
         arguments = (*arguments, *flows)
         columns: list = []
         key: list = []
