@@ -18,6 +18,10 @@ evaluated at every stage.  The sensors' updates (a period that is a multiple of 
 a shared instant.  A boat whose state becomes non-finite is marked failed and frozen at its last finite
 state; the others go on.
 
+In NumPy, one boat's derivative runs through straight-line code of floats (:mod:`sailsim.sim.straight`)
+and, with a sampled controller, N boats' derivative and samples through straight-line NumPy code on their
+columns (:mod:`sailsim.sim.columns`): the generic code's operations without its Python, the same numbers.
+
 Memory: the engine keeps a few ``(N, m)`` arrays; the history ``(n_rows, N, n)`` is stored only when
 ``record_every`` asks for it.  On glibc it asks malloc to keep the memory of its temporaries between stages
 (:func:`sailsim.sim.heap.keep_freed_memory`).  Summaries (final state and controller outputs, means over a
@@ -39,6 +43,7 @@ from ..control.open_loop import OpenLoop
 from ..models import Model
 from ..params import Boat, Environment
 from ..physics.frames import namespace
+from .columns import ColumnsLoop
 from .core import Loop, at, flow_at
 from .diagnostics import DIAGNOSTICS, diagnostics
 from .heap import keep_freed_memory
@@ -155,6 +160,8 @@ def stack_dataclasses(objs, _path: str = ""):
     some and a number in others) raise ValueError naming the field.
     """
     objs = list(objs)
+    if all(o is objs[0] for o in objs):  # one object (the scenarios of a sweep share what it does not sweep)
+        return objs[0]
     changes = {}
     for f in dataclasses.fields(objs[0]):
         values = [getattr(o, f.name) for o in objs]
@@ -272,18 +279,31 @@ class _Engine(Loop):
         return xp.where(bad & xp.isnan(bad_time), t, bad_time)
 
     def advance(self, y, hold, failed, t_failed, t_new):
-        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state (one
-        boat in NumPy: through the straight-line code of :mod:`sailsim.sim.straight`)."""
+        """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state (in
+        NumPy: through the straight-line code of :mod:`sailsim.sim.straight` for one boat, of
+        :mod:`sailsim.sim.columns` for N with a sampled controller)."""
         xp = namespace(y)
         derivative = self.derivative
         if xp is np and self.count == 1:
             if "straight" not in self.__dict__:
                 self.straight = StraightLoop(self)
             derivative = self.straight.derivative
+        elif xp is np and "columns" in self.__dict__:
+            derivative = self.columns.derivative
         new = rk_step(lambda s, z: derivative(s, z, hold), t_new - self.dt, y, self.dt, self.method)
-        bad = ~xp.all(xp.isfinite(new), axis=1) & ~failed
+        finite = xp.all(xp.isfinite(new), axis=1)
+        if xp is np and finite.all() and not failed.any():  # NumPy, all well: nothing to select
+            return new, failed, t_failed
+        bad = ~finite & ~failed
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
+
+    def use_columns(self) -> None:
+        """Run N boats' derivative and samples through straight-line NumPy code (``self.columns``, a
+        :class:`sailsim.sim.columns.ColumnsLoop`) where the controller is sampled (N >= 2): the NumPy
+        driver's choice, made there (the JAX engine's attributes are its compiled run's key)."""
+        if self.count > 1 and not self.continuous:
+            self.columns = ColumnsLoop(self, self.count)
 
     def summands(self, t, y, hold):
         """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""
@@ -344,6 +364,8 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                      actuators=actuators, sensors=sensors, exact=exact, record_every=record_every,
                      mean_window=mean_window, mean_columns=mean_columns)
     count, n_steps = engine.count, engine.n_steps
+    engine.use_columns()
+    sampler = getattr(engine, "columns", engine)
     keep_freed_memory()
     failed, t_failed = np.zeros(count, dtype=bool), np.full(count, math.nan)
     with np.errstate(all="ignore"):
@@ -358,7 +380,7 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                 if engine.every_sensor and step % engine.every_sensor == 0:
                     hold = engine.measure(t, y, hold, step // engine.every_sensor)
                 if engine.every and step % engine.every == 0:
-                    y, hold = engine.sample(t, y, hold)
+                    y, hold = sampler.sample(t, y, hold)
                     bad_time = engine.flag_commands(bad_time, t, y, hold)
             if record_every and step % record_every == 0:
                 rows.append(engine.row(t, y, hold))

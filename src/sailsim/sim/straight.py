@@ -76,11 +76,34 @@ def _kind(x) -> str:
     return "i" if isinstance(x, (int, np.integer)) else "f"
 
 
+#: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one,
+#: and the most operations a record may hold.
+_FORMS: dict = {}
+_LIMIT = [math.inf]
+
+
+_SEEN: dict = {}  # the recorded operations by expression: one computed again is the value recorded
+
+
+def _reset() -> None:
+    """An empty record: no operations, tables or expressions seen."""
+    del _TAPE[:]
+    _TABLES.clear()
+    _SEEN.clear()
+    _NEGATED.clear()
+
+
 def _emit(kind: str, template: str, *operands) -> _Var:
+    expression = _FORMS.get(template, template).format(*map(_code, operands))
+    known = _SEEN.get((kind, expression))
+    if known is not None:
+        return known
+    if len(_TAPE) >= _LIMIT[0]:
+        raise TraceError(f"more than {_LIMIT[0]} operations")
     name = f"v{len(_TAPE)}"
-    _TAPE.append((name, template.format(*map(_code, operands)),
-                  [o.name for o in operands if type(o) is _Var]))
-    return _Var(name, kind)
+    _TAPE.append((name, expression, [o.name for o in operands if type(o) is _Var]))
+    _SEEN[kind, expression] = value = _Var(name, kind)
+    return value
 
 
 def _element(template: str, fold, kind=None):
@@ -129,13 +152,58 @@ def _bitwise(symbol: str, fold):
     return np.frompyfunc(element, 2, 1)
 
 
-_ADD = _element("{0} + {1}", np.add)
-_SUB = _element("{0} - {1}", np.subtract)
+_PLUS = _element("{0} + {1}", np.add)
+_MINUS = _element("{0} - {1}", np.subtract)
+_NEGATE = _element("-{0}", np.negative)
+_NEGATED: dict = {}  # the name of a recorded negation of a float -> the value negated
+
+
+def _negative(a):
+    out = _NEGATE(a)
+    if type(out) is _Var and type(a) is _Var and a.kind == "f":
+        _NEGATED[out.name] = a
+    return out
+
+
+def _negated(x, other):
+    """What the recorded float ``x`` negates, where ``other`` is a float too, else None."""
+    return _NEGATED.get(x.name) if type(x) is _Var and _kind(other) == "f" else None
+
+
+def _add(a, b):
+    """``a + b``; ``a + (-x)`` and ``(-x) + a`` as ``a - x``, the same number (IEEE 754 defines the
+    difference so, and addition commutes)."""
+    if (x := _negated(b, a)) is not None:
+        return _MINUS(a, x)
+    if (x := _negated(a, b)) is not None:
+        return _MINUS(b, x)
+    return _PLUS(a, b)
+
+
+def _subtract(a, b):
+    """``a - b``; ``a - (-x)`` as ``a + x``, the same number."""
+    if (x := _negated(b, a)) is not None:
+        return _PLUS(a, x)
+    return _MINUS(a, b)
+
+
+_ADD = np.frompyfunc(_add, 2, 1)
+_SUB = np.frompyfunc(_subtract, 2, 1)
 _MUL = _element("{0} * {1}", np.multiply)
 _DIV = _element("{0} / {1}", np.true_divide, "f")
-_MOD = _element("{0} % {1}", np.remainder)
+_REMAINDER = _element("{0} % {1}", np.remainder)
+
+
+def _modulo(a, b):
+    """``a % b``; an integer's remainder of 1 or -1 is 0 (a sampled controller's count every sample)."""
+    if type(a) is _Var and a.kind in "ib" and type(b) is not _Var and _kind(b) == "i" and abs(int(b)) == 1:
+        return 0
+    return _REMAINDER(a, b)
+
+
+_MOD = np.frompyfunc(_modulo, 2, 1)
 _POW = np.frompyfunc(_power, 2, 1)
-_NEG = _element("-{0}", np.negative)
+_NEG = np.frompyfunc(_negative, 1, 1)
 _ABS = _element("abs({0})", np.abs)
 _INVERT = np.frompyfunc(_invert, 1, 1)
 _AND, _OR, _XOR = (_bitwise(s, f) for s, f in (("&", np.bitwise_and), ("|", np.bitwise_or),
@@ -148,6 +216,8 @@ _COMPARE = {name: _element("{0} " + symbol + " {1}", fold, "b") for name, symbol
 def _where_element(condition, a, b):
     if type(condition) is not _Var:
         return a if condition else b
+    if a is b or (type(a) is type(b) and type(a) is not _Var and _code(a) == _code(b)):
+        return a  # the same either way (a held value that a sample did not change)
     kinds = {_kind(a), _kind(b)}
     return _emit("b" if kinds == {"b"} else "i" if kinds <= {"b", "i"} else "f", "{1} if {0} else {2}",
                  condition, a, b)
@@ -214,9 +284,15 @@ def _pick(index, column):
     if not any(type(c) is _Var for c in column):
         return _emit("b" if all(_kind(c) == "b" for c in column) else "f", _table(column.tolist()) + "[{0}]",
                      index)
-    choices = " else ".join(f"{{{k + 1}}} if {{0}} == {k}" for k in range(len(column) - 1))
+    last = f"{{{len(column)}}}"
+    if _FORMS:  # NumPy: nested where
+        choices = "".join(f"_where({{0}} == {k}, {{{k + 1}}}, " for k in range(len(column) - 1))
+        template = choices + last + ")" * (len(column) - 1)
+    else:
+        choices = "".join(f"{{{k + 1}}} if {{0}} == {k} else " for k in range(len(column) - 1))
+        template = choices + last
     kinds = {_kind(c) for c in column}
-    return _emit("b" if kinds == {"b"} else "f", choices + f" else {{{len(column)}}}", index, *column)
+    return _emit("b" if kinds == {"b"} else "f", template, index, *column)
 
 
 def _argmax(row):
@@ -560,17 +636,21 @@ def _result(tree, constants: dict) -> str:
     return f"_copy({name})"
 
 
-def _source(names: list, result: str) -> str:
-    """The straight-line function of the inputs ``names`` (in one list) returning ``result``, the operations
-    that feed no output left out."""
+def _source(names: list, result: str, parameters: str = "inputs", free: bool = False) -> str:
+    """The straight-line function of the inputs ``names`` (in one list, the first of ``parameters``)
+    returning ``result``, the operations that feed no output left out; with ``free``, each value deleted
+    after its last use (arrays: their memory reused while it is in the cache)."""
     needed = _names(result)
     lines = []
     for name, expression, reads in reversed(_TAPE):
         if name in needed:
+            last = sorted({r for r in reads if r not in needed and r[0] == "v"}) if free else ()
+            if last:
+                lines.append(f"    del {', '.join(last)}")
             lines.append(f"    {name} = {expression}")
             needed.update(reads)
     unpack = f"    {', '.join(names)}, = inputs\n" if names else ""
-    return f"def straight(inputs):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
+    return f"def straight({parameters}):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
 
 
 def _names(source: str) -> set:
@@ -587,15 +667,13 @@ def straight(function, *args):
     symbolic = [_symbolic(a, names) for a in args]
     constants: dict = {}
     with _RECORDING:
-        del _TAPE[:]
-        _TABLES.clear()
+        _reset()
         try:
             with np.errstate(all="ignore"):  # NumPy's warnings on the constants
                 source = _source(names, _result(function(*symbolic), constants))
             constants.update(_TABLES)
         finally:
-            del _TAPE[:]
-            _TABLES.clear()
+            _reset()
     namespace = {**_GLOBALS, **constants, "_array": np.array, "_float": float, "_bool": bool,
                  "_int": np.int64, "_copy": copy.copy}
     exec(compile(source, "<sailsim straight-line loop>", "exec"), namespace)  # noqa: S102 - our own code
