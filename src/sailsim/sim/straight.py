@@ -636,21 +636,17 @@ def _result(tree, constants: dict) -> str:
     return f"_copy({name})"
 
 
-def _source(names: list, result: str, parameters: str = "inputs", free: bool = False) -> str:
-    """The straight-line function of the inputs ``names`` (in one list, the first of ``parameters``)
-    returning ``result``, the operations that feed no output left out; with ``free``, each value deleted
-    after its last use (arrays: their memory reused while it is in the cache)."""
+def _source(names: list, result: str) -> str:
+    """The straight-line function of the inputs ``names`` (in one list) returning ``result``, the operations
+    that feed no output left out."""
     needed = _names(result)
     lines = []
     for name, expression, reads in reversed(_TAPE):
         if name in needed:
-            last = sorted({r for r in reads if r not in needed and r[0] == "v"}) if free else ()
-            if last:
-                lines.append(f"    del {', '.join(last)}")
             lines.append(f"    {name} = {expression}")
             needed.update(reads)
     unpack = f"    {', '.join(names)}, = inputs\n" if names else ""
-    return f"def straight({parameters}):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
+    return f"def straight(inputs):\n{unpack}" + "\n".join(reversed(lines)) + f"\n    return {result}\n"
 
 
 def _names(source: str) -> set:
