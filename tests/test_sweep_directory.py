@@ -4,6 +4,7 @@ the lock that keeps a second process off it, portable (no ``fcntl`` imported unt
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -31,14 +32,21 @@ headings = [1.5]
 AXES = '[[axis]]\nfield = "wind.direction"\nvalues = [-0.2, 0.0, 0.2, 0.4, 0.6]\n'
 
 
+@pytest.fixture(scope="module")
+def finished_once(tmp_path_factory):
+    """A sweep of 5 cases in chunks of 2, run to the end into ``out`` of its folder, once per module."""
+    folder = tmp_path_factory.mktemp("finished")
+    (folder / "base.toml").write_text(BASE)
+    (folder / "sweep.toml").write_text('base = "base.toml"\n' + AXES)
+    run_sweep(load_sweep(folder / "sweep.toml"), folder / "out", chunk_size=2)
+    return folder
+
+
 @pytest.fixture
-def finished(tmp_path):
-    """A sweep of 5 cases in chunks of 2, run to the end into ``tmp_path/out``; its sweep file."""
-    (tmp_path / "base.toml").write_text(BASE)
-    path = tmp_path / "sweep.toml"
-    path.write_text('base = "base.toml"\n' + AXES)
-    run_sweep(load_sweep(path), tmp_path / "out", chunk_size=2)
-    return path
+def finished(finished_once, tmp_path):
+    """That finished sweep copied file for file into ``tmp_path`` (``tmp_path/out``); its sweep file."""
+    shutil.copytree(finished_once, tmp_path, dirs_exist_ok=True)
+    return tmp_path / "sweep.toml"
 
 
 def manifest_without(key):
