@@ -219,9 +219,10 @@ def test_bad_input_is_a_one_line_error(tmp_path):
 
 
 def test_baselines_beat_random_by_a_wide_margin():
-    """Eight short episodes per task (RK4 at 0.1 s, acting every 1 s): the built-in controllers score far
-    above uniform random actions (the README's table has 100 full episodes)."""
-    fast = dict(dt=0.1, control_period=1.0)
+    """Eight short episodes per task (RK4 at 0.2 s, acting every 1 s; the returns are those at 0.1 s to
+    0.05): the built-in controllers score far above uniform random actions (the README's table has 100
+    full episodes)."""
+    fast = dict(dt=0.2, control_period=1.0)
     cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=60.0),
              "Waypoint": dict(episode_length=150.0, min_distance=20.0, max_distance=40.0)}
     for task, options in cases.items():
