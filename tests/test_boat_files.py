@@ -47,8 +47,8 @@ def test_based_boat_gives_the_polar_of_the_full_file_with_that_number_changed(tm
     full = write(tmp_path, "full.toml", bigger_sail_full_file())
     assert load_boat(based) == load_boat(full)
     assert load_boat(based).sail == dataclasses.replace(DEFAULT_BOAT.sail, area=0.767)
-    # runs of 16 s, not 30: the default boat's polar already sails the same points within 1.5 % of speed
-    grid = ["--tws", "5", "--twa-step-deg", "45", "--sail-step-deg", "30", "--t-final", "16"]
+    # the steady-state polar: both methods take the boat that `--boat` reads, and this one needs no runs
+    grid = ["--method", "equilibrium", "--tws", "5", "--twa-step-deg", "45", "--sail-step-deg", "30"]
     for name in ("based", "full", "default"):
         boat = [] if name == "default" else ["--boat", str(tmp_path / f"{name}.toml")]
         assert main(["polar", *grid, *boat, "--out", str(tmp_path / name)]) == 0
