@@ -105,13 +105,13 @@ def test_progress_counts_the_cases_done_on_every_worker(reference, cluster, tmp_
     assert (tmp_path / "results.csv").read_bytes() == expected
 
 
-def test_a_worker_killed_in_a_chunk_loses_and_duplicates_nothing(reference, tmp_path):
+def test_a_worker_killed_in_a_chunk_loses_and_duplicates_nothing(reference, cluster, tmp_path):
     """After the first chunk, the worker process running another chunk gets SIGKILL: the scheduler runs
-    that chunk again elsewhere, and the file is the in-process one."""
+    that chunk again elsewhere, and the file is the in-process one (the cluster's nanny then starts a new
+    worker in its place for the tests after this one)."""
     path, expected = reference
     killed = []
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=50) as local, distributed.Client(local) as client:
+    with distributed.Client(cluster) as client:
         pids = client.run(os.getpid)
 
         def kill_a_busy_worker(done, total):
@@ -126,7 +126,7 @@ def test_a_worker_killed_in_a_chunk_loses_and_duplicates_nothing(reference, tmp_
                     return
                 time.sleep(0.01)
 
-        report = run_sweep(load_sweep(path), tmp_path, chunk_size=CHUNK, scheduler=local.scheduler_address,
+        report = run_sweep(load_sweep(path), tmp_path, chunk_size=CHUNK, scheduler=cluster.scheduler_address,
                            progress=kill_a_busy_worker)
     assert killed, "no worker was running a chunk to kill"
     with pytest.raises(ProcessLookupError):
