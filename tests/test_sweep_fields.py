@@ -113,16 +113,34 @@ def test_the_sweep_covers_every_numeric_field_of_the_default_boat():
             "limits.delta_s_max", "six_dof.m33"} <= names
 
 
+@pytest.fixture(scope="module")
+def run_alone():
+    """``simulate_scenarios([scenario], dt=0.05)``, remembered for the scenario of each kind's boat as it is
+    (a factor of 1.0): that run is the same for every field of the kind, so it runs once per kind."""
+    unchanged = {}
+
+    def run(kind, scenario, factor):
+        if factor != 1.0:
+            return simulate_scenarios([scenario], dt=0.05)
+        if kind not in unchanged:
+            unchanged[kind] = scenario, simulate_scenarios([scenario], dt=0.05)
+        known, result = unchanged[kind]
+        assert known == scenario
+        return result
+
+    return run
+
+
 @pytest.mark.parametrize(("kind", "boat", "name"), CASES, ids=[f"{k}:{n}" for k, _, n in CASES])
-def test_a_field_varied_across_a_batch_gives_each_boat_its_own_run(kind, boat, name):
+def test_a_field_varied_across_a_batch_gives_each_boat_its_own_run(kind, boat, name, run_alone):
     base = dataclasses.replace(_base(), boat=boat)
     scenarios = [
         dataclasses.replace(base, boat=_replaced(boat, name, _scaled(_value(boat, name), f))) for f in FACTORS
     ]
     together = simulate_scenarios(scenarios, dt=0.05)
     assert together.success.all()
-    for k, scenario in enumerate(scenarios):
-        alone = simulate_scenarios([scenario], dt=0.05)
+    for k, (factor, scenario) in enumerate(zip(FACTORS, scenarios)):
+        alone = run_alone(kind, scenario, factor)
         np.testing.assert_allclose(
             together.final[k], alone.final[0], rtol=1e-7, atol=1e-8, err_msg=f"boat {k}"
         )
