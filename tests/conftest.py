@@ -15,8 +15,8 @@ from sailsim.presets import DEFAULT_BOAT
 # runs many shapes; tests/test_fast_path.py runs the JAX engine and checks it against this one
 os.environ.setdefault("SAILSIM_ENGINE", "numpy")
 # XLA compiles the suite's many small JAX programs without LLVM's optimisation passes: on a cold compilation
-# cache (a fresh CI machine) the JAX tests take about a fifth less time, pass alike and run no slower
-# runs here (its programs are small); the persistent cache keeps these apart from optimised ones
+# cache (a fresh CI machine) the JAX tests take about a fifth less time; they pass alike and run no slower
+# (their programs are small); the persistent cache keeps these programs apart from the optimised ones
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0")
 
 
