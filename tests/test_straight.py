@@ -158,6 +158,26 @@ def test_a_controller_that_does_not_trace_runs_on_the_generic_code():
     assert list(run.straight._rates.cache.values()) == [False]
 
 
+def test_a_loop_longer_than_the_most_operations_runs_on_the_generic_code(monkeypatch):
+    """A trace beyond ``MOST_OPERATIONS`` (here 100, the Fig. 4 derivative records some 190) is given up:
+    the run is the generic one, bit for bit; under the limit the same run is traced."""
+    from sailsim.sim import straight as module
+
+    scenario = numpy_run("step_response", t_final=10.0)
+    generic = Run(scenario)
+    generic.straight = generic.loop
+    generic.advance(scenario.t_final)
+    monkeypatch.setattr(module, "_LIMIT", [100])
+    run = Run(scenario)
+    run.advance(scenario.t_final)
+    assert list(run.straight._rates.cache.values()) == [False]
+    np.testing.assert_array_equal(run.result()["psi"], generic.result()["psi"])
+    monkeypatch.setattr(module, "_LIMIT", [1000])
+    run = Run(scenario)
+    run.advance(1.0)
+    assert all(callable(f) for f in run.straight._rates.cache.values())
+
+
 @pytest.mark.parametrize("sampling", [10.0, "continuous"])
 def test_one_boat_of_the_batched_numpy_engine_runs_straight_with_the_batch_numbers(sampling, monkeypatch):
     """N = 1 goes through the straight-line code, N = 2 through the generic array code: the same run."""

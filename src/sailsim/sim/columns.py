@@ -285,7 +285,7 @@ def columns_code(function, names: list, slow: int, *symbolic):
         finally:
             _straight._reset()
             _straight._FORMS.clear()
-            _straight._LIMIT[0] = math.inf
+            _straight._LIMIT[0] = _straight.MOST_OPERATIONS
     namespace = {**_GLOBALS, **constants}
     exec(compile(source, "<sailsim straight-line columns>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace["prelude"], namespace["body"]

@@ -49,6 +49,7 @@ class _Var:
 
 _TAPE: list = []  # the operations being recorded: (name, expression, names it reads)
 _TABLES: dict = {}  # the constant tables the recorded operations read, by name
+_TABLE_NAMES: dict = {}  # the same, name by table
 _RECORDING = threading.Lock()  # one trace at a time (threads of a Dask worker run cases side by side)
 
 
@@ -76,10 +77,16 @@ def _kind(x) -> str:
     return "i" if isinstance(x, (int, np.integer)) else "f"
 
 
-#: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one,
-#: and the most operations a record may hold.
+#: The most operations a trace of one boat may record: beyond, the generic code runs.  Straight-line code
+#: costs about 50 ns an operation; a loop that long searches a grid (a table foil's numeric trim: some
+#: 21,000 operations, 1.1 ms a derivative), which the generic code does in a few NumPy operations on
+#: the whole grid, and its trace and compilation (1 s) are not paid back.  A stall-foil boat's (6,000)
+#: runs 2.4 times as fast as the generic code.
+MOST_OPERATIONS = 10_000
+#: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one;
+#: and the most operations the record in progress may hold.
 _FORMS: dict = {}
-_LIMIT = [math.inf]
+_LIMIT = [MOST_OPERATIONS]
 
 
 _SEEN: dict = {}  # the recorded operations by expression: one computed again is the value recorded
@@ -89,6 +96,7 @@ def _reset() -> None:
     """An empty record: no operations, tables or expressions seen."""
     del _TAPE[:]
     _TABLES.clear()
+    _TABLE_NAMES.clear()
     _SEEN.clear()
     _NEGATED.clear()
 
@@ -267,12 +275,15 @@ def _apply(ufunc, *operands) -> SymArray:
 
 
 def _table(values) -> str:
-    """The name of a constant tuple of ``values`` for the generated code (one per table: the foils' tables
-    are gathered at every stage)."""
-    table = tuple(float(v) if isinstance(v, (float, np.floating)) else v for v in values)
-    name = next((name for name, known in _TABLES.items() if known == table), None)
+    """The name of a constant tuple of ``values`` (a numeric array, or numbers) for the generated code (one
+    per table: the foils' tables are gathered at every stage)."""
+    if isinstance(values, np.ndarray) and values.dtype != object:
+        table = tuple(values.tolist())
+    else:
+        table = tuple(float(v) if isinstance(v, (float, np.floating)) else v for v in values)
+    name = _TABLE_NAMES.get(table)
     if name is None:
-        name = f"_t{len(_TABLES)}"
+        name = _TABLE_NAMES[table] = f"_t{len(_TABLES)}"
         _TABLES[name] = table
     return name
 
@@ -281,6 +292,8 @@ def _pick(index, column):
     """``column[index]`` (a 1-D array of cells) at a recorded or constant integer ``index``."""
     if type(index) is not _Var:
         return column[int(index)]
+    if column.dtype != object:  # a constant table's
+        return _emit("b" if column.dtype == bool else "f", _table(column) + "[{0}]", index)
     if not any(type(c) is _Var for c in column):
         return _emit("b" if all(_kind(c) == "b" for c in column) else "f", _table(column.tolist()) + "[{0}]",
                      index)
