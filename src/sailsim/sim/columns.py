@@ -193,14 +193,17 @@ def _flat(tree, count: int, columns: list, key: list) -> None:
         raise TraceError(f"a leaf of type {kind.__name__}")
 
 
-def _result(tree, constants: dict, given: dict) -> str:
-    """The source of an expression that builds the output ``tree`` for the N boats: an array given as an
-    argument, the argument itself (``_given[i]``, ``given`` mapping the symbolic arguments' ids to their
-    positions); another array of one boat as the ``(N, ...)`` array of its cells' columns (a 0-d one as a
-    0-d array); tuples, named tuples, lists and dicts rebuilt, other leaves constants of the function."""
-    if id(tree) in given:
-        return f"_given[{given[id(tree)]}]"
-    if type(tree) is SymArray:
+def _columns_code(given: dict):
+    """The writer of an output's arrays for the N boats (:func:`sailsim.sim.straight._result`'s ``leaf``):
+    an array given as an argument as the argument itself (``_given[i]``, ``given`` mapping the symbolic
+    arguments' ids to their positions); another array of one boat as the ``(N, ...)`` array of its cells'
+    columns (a 0-d one as a 0-d array); None for another part."""
+
+    def code(tree) -> str | None:
+        if id(tree) in given:
+            return f"_given[{given[id(tree)]}]"
+        if type(tree) is not SymArray:
+            return None
         cells = tree.cells
         kinds = {_kind(c) for c in cells.flat} or {"f"}  # an empty array: float64, as the kernels make it
         dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
@@ -210,20 +213,8 @@ def _result(tree, constants: dict, given: dict) -> str:
             raise TraceError("an output whose first axis is not the boats'")
         flat = "".join(f"{_code(c)}, " for c in cells.flat)
         return f"_gather(_count, {cells.shape[1:]!r}, {dtype}, ({flat}))"
-    if isinstance(tree, tuple):
-        items = ", ".join(_result(item, constants, given) for item in tree)
-        if hasattr(tree, "_fields"):
-            name = f"_k{len(constants)}"
-            constants[name] = type(tree)
-            return f"{name}({items})"
-        return f"({items},)"
-    if isinstance(tree, list):
-        return "[" + ", ".join(_result(item, constants, given) for item in tree) + "]"
-    if type(tree) is dict:
-        return "{" + ", ".join(f"{k!r}: {_result(v, constants, given)}" for k, v in tree.items()) + "}"
-    name = f"_k{len(constants)}"
-    constants[name] = copy.deepcopy(tree)
-    return f"_copy({name})"
+
+    return code
 
 
 _VALUES = re.compile(r"\b[av][0-9]+\b")
@@ -280,7 +271,8 @@ def columns_code(function, names: list, slow: int, *symbolic):
         try:
             with np.errstate(all="ignore"):  # NumPy's warnings on the constants
                 given = {id(a): i for i, a in enumerate(symbolic) if type(a) is SymArray}
-                source = _programs(names, slow, _result(function(*symbolic), constants, given))
+                source = _programs(names, slow, _straight._result(function(*symbolic), constants,
+                                                                  _columns_code(given)))
             constants.update((name, np.asarray(table)) for name, table in _straight._TABLES.items())
         finally:
             _straight._reset()

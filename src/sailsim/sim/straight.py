@@ -617,33 +617,42 @@ def _symbolic(tree, names: list):
     return tree
 
 
-def _result(tree, constants: dict) -> str:
-    """The source of an expression that builds the output ``tree`` from the recorded values: each array
-    of its cells (bool where all are bools, int64 where all are integers or bools), tuples, named tuples,
-    lists and dicts rebuilt, other leaves constants of the function (named in ``constants``, copied at each
-    call)."""
-    if type(tree) is SymArray:
-        cells = tree.cells
-        kinds = {_kind(c) for c in cells.flat}
-        dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
+def _array_code(tree) -> str | None:
+    """The source of an output array of cells as a NumPy array (bool where all are bools, int64 where all
+    are integers or bools), None for another part of an output."""
+    if type(tree) is not SymArray:
+        return None
+    cells = tree.cells
+    kinds = {_kind(c) for c in cells.flat}
+    dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
 
-        def nested(a):
-            return "[" + "".join(f"{nested(x)}, " for x in a) + "]" if isinstance(a, np.ndarray) and a.ndim \
-                else _code(a)
+    def nested(a):
+        return "[" + "".join(f"{nested(x)}, " for x in a) + "]" if isinstance(a, np.ndarray) and a.ndim \
+            else _code(a)
 
-        shape = "" if cells.ndim else ".reshape(())"
-        return f"_array({nested(cells) if cells.ndim else _code(cells.item())}, {dtype}){shape}"
+    shape = "" if cells.ndim else ".reshape(())"
+    return f"_array({nested(cells) if cells.ndim else _code(cells.item())}, {dtype}){shape}"
+
+
+def _result(tree, constants: dict, leaf=_array_code) -> str:
+    """The source of an expression that builds the output ``tree`` from the recorded values: each part
+    that ``leaf`` writes (by default the arrays of cells, :func:`_array_code`) as it does, tuples, named
+    tuples, lists and dicts rebuilt, other leaves constants of the function (named in ``constants``,
+    copied at each call)."""
+    code = leaf(tree)
+    if code is not None:
+        return code
     if isinstance(tree, tuple):
-        items = ", ".join(_result(item, constants) for item in tree)
+        items = ", ".join(_result(item, constants, leaf) for item in tree)
         if hasattr(tree, "_fields"):
             name = f"_k{len(constants)}"
             constants[name] = type(tree)
             return f"{name}({items})"
         return f"({items},)"
     if isinstance(tree, list):
-        return "[" + ", ".join(_result(item, constants) for item in tree) + "]"
+        return "[" + ", ".join(_result(item, constants, leaf) for item in tree) + "]"
     if type(tree) is dict:
-        return "{" + ", ".join(f"{k!r}: {_result(v, constants)}" for k, v in tree.items()) + "}"
+        return "{" + ", ".join(f"{k!r}: {_result(v, constants, leaf)}" for k, v in tree.items()) + "}"
     name = f"_k{len(constants)}"
     constants[name] = copy.deepcopy(tree)
     return f"_copy({name})"
