@@ -11,7 +11,7 @@ import pytest
 
 from sailsim.analysis.sweep import case_scenario, load_sweep
 from sailsim.cli import main
-from sailsim.environment import wind_series
+from sailsim.environment import WindSeries, wind_series
 from sailsim.io import scenario_from_dict
 from sailsim.physics.frames import wind_velocity
 from sailsim.sim import simulate
@@ -155,3 +155,18 @@ def test_a_sweep_over_gust_seeds_runs_batched_and_matches_one_by_one_runs(tmp_pa
         last = single.t > 15.0 + 1e-9
         assert last.sum() == 100
         assert float(row["mean_speed"]) == pytest.approx(np.mean(single["speed"][last]), abs=1e-6)
+
+
+def test_a_series_at_many_times_is_linear_between_samples_and_held_at_the_ends():
+    """One series (NumPy: ``np.interp``) at an array of times, a float, and as a batch of one series
+    (the generic gather): the same linear interpolation to rounding, the end values outside."""
+    times = np.array([0.0, 1.0, 3.0, 4.0])
+    series = WindSeries(times, np.array([5.0, 6.0, 4.0, 4.5]), np.array([0.0, 0.5, -0.5, 0.25]))
+    t = np.array([-1.0, 0.0, 0.25, 1.0, 2.0, 3.5, 4.0, 9.0])
+    speed, direction = series.at(t)
+    np.testing.assert_allclose(speed, [5.0, 5.0, 5.25, 6.0, 5.0, 4.25, 4.5, 4.5], rtol=1e-15)
+    np.testing.assert_allclose(direction, [0.0, 0.0, 0.125, 0.5, 0.0, -0.125, 0.25, 0.25], atol=1e-15)
+    assert series.at(2.0) == (5.0, 0.0)
+    batch = WindSeries(times, series.speed[None], series.direction[None])
+    for one, many in zip((speed, direction), batch.at(t)):
+        np.testing.assert_allclose(many[0], one, rtol=1e-15, atol=1e-15)

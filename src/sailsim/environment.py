@@ -42,12 +42,10 @@ class WindSeries(NamedTuple):
         ``t`` a float (any series) or an array ``(M,)`` (a series without batch axes); each result has
         the series' batch shape followed by ``t``'s shape.
         """
-        if (
-            isinstance(t, float) and type(self.speed) is np.ndarray and self.speed.ndim == 1
-        ):  # one boat: fast path
-            return float(np.interp(t, self.times, self.speed)), float(
-                np.interp(t, self.times, self.direction)
-            )
+        if type(self.speed) is np.ndarray and self.speed.ndim == 1:  # one series, NumPy: its interpolation
+            if isinstance(t, float) or type(t) is np.ndarray:
+                speed, direction = (np.interp(t, self.times, v) for v in (self.speed, self.direction))
+                return (float(speed), float(direction)) if isinstance(t, float) else (speed, direction)
         xp = namespace(self.speed, t)
         t = xp.asarray(t, dtype=xp.float64)
         times = self.times
