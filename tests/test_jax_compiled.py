@@ -17,7 +17,7 @@ from sailsim.physics.frames import wind_velocity
 from sailsim.scenario import Sensors
 
 jax = pytest.importorskip("jax")
-from sailsim.sim.jax_backend import _jax, _vectorised, asin, atan2, simulate_batch_jax, sincos  # noqa: E402
+from sailsim.sim.jax_backend import _jax, _vectorised, atan2, simulate_batch_jax, sincos  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -66,32 +66,16 @@ def test_atan2_is_within_one_ulp_of_libm_with_its_signed_zeros_infinities_and_na
     np.testing.assert_array_equal(np.signbit(value[number]), np.signbit(reference[number]))
 
 
-def test_asin_is_within_two_ulp_of_libm():
-    _jax()
-    rng = np.random.default_rng(7)
-    special = [0.0, -0.0, 1.0, -1.0, 1.5, -2.0, np.inf, np.nan]
-    x = np.concatenate([rng.uniform(-1.0, 1.0, 100_000), rng.uniform(-1e-8, 1e-8, 1000),
-                        1.0 - rng.uniform(0.0, 1e-6, 1000), special])
-    value = np.asarray(jax.jit(lambda v: asin(jax.numpy, v))(x))
-    with np.errstate(invalid="ignore"):  # beyond [-1, 1]: NaN
-        reference = np.arcsin(x)
-    number = ~np.isnan(reference)
-    np.testing.assert_array_equal(np.isnan(value), ~number)
-    assert np.all(np.abs(value - reference)[number] <= 2 * np.spacing(np.abs(reference[number])))
-    np.testing.assert_array_equal(np.signbit(value[number]), np.signbit(reference[number]))
-
-
 def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
     """A state stacked from columns, stepped elementwise and sliced again: the rewritten jaxpr has no
-    stack, no concatenation and no sin, cos, atan2 or asin primitive left, and gives the plain function's
-    numbers to their rounding."""
+    stack, no concatenation and no sin, cos or atan2 primitive left, and gives the plain function's numbers
+    to their rounding."""
     _jax()
     jnp = jax.numpy
 
     def step(y):
         psi, u = y[:, 0], y[:, 1]
-        rate = jnp.stack([u * jnp.cos(psi), jnp.sin(psi) - 0.1 * jnp.arctan2(u, psi) + jnp.arcsin(u / 9.0)],
-                         axis=1)
+        rate = jnp.stack([u * jnp.cos(psi), jnp.sin(psi) - 0.1 * jnp.arctan2(u, psi)], axis=1)
         new = y + 0.05 * rate
         return jnp.where(jnp.all(jnp.isfinite(new), axis=1)[:, None], new, y)[:, 1]
 
@@ -99,7 +83,7 @@ def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
     y[3, 0] = np.inf
     rewritten = _vectorised(jax, step)
     primitives = {eqn.primitive.name for eqn in jax.make_jaxpr(rewritten)(y).jaxpr.eqns}
-    assert not primitives & {"stack", "concatenate", "sin", "cos", "atan2", "asin"}, primitives
+    assert not primitives & {"stack", "concatenate", "sin", "cos", "atan2"}, primitives
     np.testing.assert_allclose(jax.jit(rewritten)(y), jax.jit(step)(y), rtol=1e-15, atol=1e-15)
     assert jax.jit(rewritten)(y)[3] == y[3, 1]  # the non-finite row kept its state, as the plain one
 

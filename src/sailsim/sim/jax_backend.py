@@ -18,12 +18,11 @@ of the compiled code.
 
 How a long run is compiled on a CPU (:func:`_vectorised`, from ``VECTORISE_FROM`` boat-steps, or with
 ``vectorise=True``): the run's jaxpr is evaluated once more, its float64 ``sin``, ``cos`` and ``atan2``
-in fdlibm's polynomials and ``asin`` through that ``atan2`` (XLA on a CPU leaves them to libm, one number
-at a time) and a state stacked from its columns kept as those columns (XLA would fuse the models' last
-operations into one loop over the stacked array, which it does not vectorise).  On a CPU a step then
-takes a half to a third of the time (``benchmarks/jax_batched.py``); the numbers move by those functions'
-rounding only (1 ulp, asin 2; subnormal numbers are flushed to zero, as in all of XLA's arithmetic on a
-CPU).
+in fdlibm's polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked
+from its columns kept as those columns (XLA would fuse the models' last operations into one loop over the
+stacked array, which it does not vectorise).  On a CPU a step then takes a half to a third of the time
+(``benchmarks/jax_batched.py``); the numbers move by those functions' rounding only (1 ulp; subnormal
+numbers are flushed to zero, as in all of XLA's arithmetic on a CPU).
 
 Two options of this engine only (:func:`simulate_batch_jax`): ``dtype = "float32"``, and the boats split
 across the default backend's devices when it has several.  JAX sees a CPU as one device unless told more
@@ -172,15 +171,14 @@ def _columns(y) -> tuple:
 
 
 # ------------------------------------------------------------------------ what XLA compiles better
-# XLA on a CPU calls libm for each float64 sin, cos and atan2 (one number at a time; its asin is an atan2),
-# and fuses the models' last operations into the concatenation that stacks a state's columns (N, m), a
-# loop over its N m elements that it does not vectorise either; three quarters of a step went there.
-# _vectorised evaluates the run's jaxpr again with (1) fdlibm's sin, cos and atan2 in float64 arithmetic
-# (asin through that atan2), which XLA vectorises, (2) an (N, m) array stacked from columns kept as those
-# columns, as long as what uses it works column by column (slices, squeezes, elementwise operations,
-# broadcasts of a column, reductions over the columns); where the whole array is needed it is stacked
-# then.  Same operations on the same numbers otherwise: the results move by those functions' rounding
-# only (within 1 ulp of libm's, asin 2).
+# XLA on a CPU calls libm for each float64 sin, cos and atan2 (one number at a time), and fuses the models'
+# last operations into the concatenation that stacks a state's columns (N, m), a loop over its N m elements
+# that it does not vectorise either; three quarters of a step went there.  _vectorised evaluates the
+# run's jaxpr again with (1) fdlibm's sin, cos and atan2 in float64 arithmetic, which XLA vectorises, (2) an
+# (N, m) array stacked from columns kept as those columns, as long as what uses it works column by column
+# (slices, squeezes, elementwise operations, broadcasts of a column, reductions over the columns); where
+# the whole array is needed it is stacked then.  Same operations on the same numbers otherwise: the
+# results move by those functions' rounding only (within 1 ulp of libm's).
 
 # FreeBSD msun, from Sun's fdlibm (1993): e_rem_pio2.c reduces x by n pi/2 with pi/2 in three 33-bit parts
 # and their tails (Cody and Waite), exact while |n| < 2^20; k_sin.c and k_cos.c are minimax polynomials
@@ -263,12 +261,6 @@ def atan2(jnp, y, x):
     return jnp.where(jnp.signbit(y), -angle, angle)
 
 
-def asin(jnp, x):
-    """``asin(x)`` (rad) of a float64 array, by the half-angle ``2 atan2(x, 1 + sqrt(1 - x^2))`` as XLA
-    expands it, with :func:`atan2` above: within 2 ulp of libm's."""
-    return 2.0 * atan2(jnp, x, 1.0 + jnp.sqrt((1.0 - x) * (1.0 + x)))
-
-
 #: The most columns kept as columns: a state's or a row's (6 to 12), not a foil table's hundreds of rows
 #: (JAX's searchsorted lays them beside its queries), whose every operation would become hundreds.
 _WIDEST = 16
@@ -318,8 +310,6 @@ def _vectorised(jax, function):
             return [trigonometry[id(x)][1][primitive.name == "cos"]]
         if primitive.name == "atan2" and values[0].dtype == jnp.float64:
             return [atan2(jnp, *values)]
-        if primitive.name == "asin" and values[0].dtype == jnp.float64:
-            return [asin(jnp, values[0])]
         outs = primitive.bind(*values, **params)
         return outs if primitive.multiple_results else [outs]
 
