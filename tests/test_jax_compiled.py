@@ -17,7 +17,7 @@ from sailsim.physics.frames import wind_velocity
 from sailsim.scenario import Sensors
 
 jax = pytest.importorskip("jax")
-from sailsim.sim.jax_backend import _jax, _vectorised, atan2, simulate_batch_jax, sincos  # noqa: E402
+from sailsim.sim.jax_backend import _jax, _vectorised, simulate_batch_jax, sincos  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -46,36 +46,16 @@ def test_sincos_is_within_two_ulp_of_libm_and_exact_at_multiples_of_half_pi():
     assert np.isnan(special[:, :3]).all() and special[:, 3].tolist() == [0.0, 1.0]
 
 
-def test_atan2_is_within_one_ulp_of_libm_with_its_signed_zeros_infinities_and_nan():
-    """fdlibm's atan2 at ratios |y / x| from 1e-16 to 1e16 and magnitudes from 1e-280 to 1e280; the special
-    values exactly, signed zeros included (subnormal numbers excepted: XLA on a CPU flushes them to zero)."""
-    _jax()
-    rng = np.random.default_rng(5)
-    function = jax.jit(lambda y, x: atan2(jax.numpy, y, x))
-    for size in (1e-280, 1e-8, 1.0, 1e3, 1e280):
-        for ratio in (1e-16, 1e-3, 1.0, 1e3, 1e16):
-            y, x = rng.uniform(-size, size, 20_000), rng.uniform(-size, size, 20_000) / ratio
-            value, reference = np.asarray(function(y, x)), np.arctan2(y, x)
-            assert np.all(np.abs(value - reference) <= np.spacing(np.abs(reference))), (size, ratio)
-            assert np.mean(value == reference) > 0.7
-    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 1.0, -1.0, 1e300, -3e-300])
-    y, x = (grid.ravel() for grid in np.meshgrid(special, special))
-    value, reference = np.asarray(function(y, x)), np.arctan2(y, x)
-    np.testing.assert_array_equal(value, reference)
-    number = ~np.isnan(reference)
-    np.testing.assert_array_equal(np.signbit(value[number]), np.signbit(reference[number]))
-
-
 def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
     """A state stacked from columns, stepped elementwise and sliced again: the rewritten jaxpr has no
-    stack, no concatenation and no sin, cos or atan2 primitive left, and gives the plain function's numbers
-    to their rounding."""
+    stack, no concatenation and no sin or cos primitive left, and gives the plain function's numbers to
+    the sin's rounding."""
     _jax()
     jnp = jax.numpy
 
     def step(y):
         psi, u = y[:, 0], y[:, 1]
-        rate = jnp.stack([u * jnp.cos(psi), jnp.sin(psi) - 0.1 * jnp.arctan2(u, psi)], axis=1)
+        rate = jnp.stack([u * jnp.cos(psi), jnp.sin(psi) - 0.1 * u], axis=1)
         new = y + 0.05 * rate
         return jnp.where(jnp.all(jnp.isfinite(new), axis=1)[:, None], new, y)[:, 1]
 
@@ -83,7 +63,7 @@ def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
     y[3, 0] = np.inf
     rewritten = _vectorised(jax, step)
     primitives = {eqn.primitive.name for eqn in jax.make_jaxpr(rewritten)(y).jaxpr.eqns}
-    assert not primitives & {"stack", "concatenate", "sin", "cos", "atan2"}, primitives
+    assert not primitives & {"stack", "concatenate", "sin", "cos"}, primitives
     np.testing.assert_allclose(jax.jit(rewritten)(y), jax.jit(step)(y), rtol=1e-15, atol=1e-15)
     assert jax.jit(rewritten)(y)[3] == y[3, 1]  # the non-finite row kept its state, as the plain one
 

@@ -17,12 +17,13 @@ are (named tuples, their arrays become arguments of the compiled run); another f
 of the compiled code.
 
 How a long run is compiled on a CPU (:func:`_vectorised`, from ``VECTORISE_FROM`` boat-steps, or with
-``vectorise=True``): the run's jaxpr is evaluated once more, its float64 ``sin``, ``cos`` and ``atan2``
-in fdlibm's polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked
-from its columns kept as those columns (XLA would fuse the models' last operations into one loop over the
-stacked array, which it does not vectorise).  On a CPU a step then takes a half to a third of the time
-(``benchmarks/jax_batched.py``); the numbers move by those functions' rounding only (1 ulp; subnormal
-numbers are flushed to zero, as in all of XLA's arithmetic on a CPU).
+``vectorise=True``): the run's jaxpr is evaluated once more, its float64 ``sin`` and ``cos`` in fdlibm's
+polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked from its columns
+kept as those columns (XLA would fuse the models' last operations into one loop over the stacked array,
+which it does not vectorise).  On a CPU a step then takes a half to a third of the time
+(``benchmarks/jax_batched.py``); the numbers move by the sin's and cos's rounding only.  (``atan2`` stays
+XLA's: its own polynomial, vectorised; fdlibm's in its place made the continuous Fig. 4 batch a quarter
+slower.)
 
 Two options of this engine only (:func:`simulate_batch_jax`): ``dtype = "float32"``, and the boats split
 across the default backend's devices when it has several.  JAX sees a CPU as one device unless told more
@@ -171,14 +172,14 @@ def _columns(y) -> tuple:
 
 
 # ------------------------------------------------------------------------ what XLA compiles better
-# XLA on a CPU calls libm for each float64 sin, cos and atan2 (one number at a time), and fuses the models'
-# last operations into the concatenation that stacks a state's columns (N, m), a loop over its N m elements
+# XLA on a CPU calls libm for each float64 sin and cos (one number at a time), and fuses the models' last
+# operations into the concatenation that stacks a state's columns (N, m), a loop over its N m elements
 # that it does not vectorise either; three quarters of a step went there.  _vectorised evaluates the
-# run's jaxpr again with (1) fdlibm's sin, cos and atan2 in float64 arithmetic, which XLA vectorises, (2) an
+# run's jaxpr again with (1) fdlibm's sin and cos in float64 arithmetic, which XLA vectorises, and (2) an
 # (N, m) array stacked from columns kept as those columns, as long as what uses it works column by column
 # (slices, squeezes, elementwise operations, broadcasts of a column, reductions over the columns); where
 # the whole array is needed it is stacked then.  Same operations on the same numbers otherwise: the
-# results move by those functions' rounding only (within 1 ulp of libm's).
+# results move by the sin's and cos's rounding only (within 1 ulp of libm's).
 
 # FreeBSD msun, from Sun's fdlibm (1993): e_rem_pio2.c reduces x by n pi/2 with pi/2 in three 33-bit parts
 # and their tails (Cody and Waite), exact while |n| < 2^20; k_sin.c and k_cos.c are minimax polynomials
@@ -222,45 +223,6 @@ def sincos(jnp, x):
             jnp.where(negative != odd, -1.0, 1.0) * jnp.where(odd, sin, cos))
 
 
-# FreeBSD msun again: s_atan.c reduces t >= 0 to [-7/16, 7/16] around atan 0, 0.5, 1, 1.5 or inf (atanhi
-# + atanlo, each to about 107 bits), then an odd minimax polynomial of degree 23; e_atan2.c takes
-# atan(|y/x|) to its quadrant with pi in two parts.  Its special cases (both zero, both infinite, a ratio
-# beyond 2^60) are selected below as e_atan2.c branches on them.
-_ATANHI = (4.63647609000806093515e-01, 7.85398163397448278999e-01, 9.82793723247329054082e-01,
-           1.57079632679489655800e00)
-_ATANLO = (2.26987774529616870924e-17, 3.06161699786838301793e-17, 1.39033110312309984516e-17,
-           6.12323399573676603587e-17)
-_AT = (3.33333333333329318027e-01, -1.99999999998764832476e-01, 1.42857142725034663711e-01,
-       -1.11111104054623557880e-01, 9.09088713343650656196e-02, -7.69187620504482999495e-02,
-       6.66107313738753120669e-02, -5.83357013379057348645e-02, 4.97687799461593236017e-02,
-       -3.65315727442169155270e-02, 1.62858201153657823623e-02)
-_PI, _PI_LO = 3.1415926535897931160e00, 1.2246467991473531772e-16
-
-
-def atan2(jnp, y, x):
-    """``atan2(y, x)`` (rad, in [-pi, pi]) of float64 arrays, fdlibm's (above), within 1 ulp of libm's."""
-    ax, ay = jnp.abs(x), jnp.abs(y)
-    # |y / x|, 0/0 as 0 and inf/inf as 1
-    ratio = jnp.where((ax == 0.0) & (ay == 0.0), 0.0, jnp.where(jnp.isinf(ax) & jnp.isinf(ay), 1.0, ay / ax))
-    small, low, middle, high = ratio < 0.4375, ratio < 0.6875, ratio < 1.1875, ratio < 2.4375
-    t = jnp.where(high, (ratio - 1.5) / (1.0 + 1.5 * ratio), -1.0 / ratio)
-    t = jnp.where(middle, (ratio - 1.0) / (ratio + 1.0), t)
-    t = jnp.where(small, ratio, jnp.where(low, (2.0 * ratio - 1.0) / (2.0 + ratio), t))
-    z = t * t
-    w = z * z
-    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10 = _AT
-    odd = z * (a0 + w * (a2 + w * (a4 + w * (a6 + w * (a8 + w * a10)))))
-    even = w * (a1 + w * (a3 + w * (a5 + w * (a7 + w * a9))))
-
-    def part(parts):
-        return jnp.where(low, parts[0], jnp.where(middle, parts[1], jnp.where(high, parts[2], parts[3])))
-
-    angle = jnp.where(small, t - t * (odd + even), part(_ATANHI) - ((t * (odd + even) - part(_ATANLO)) - t))
-    angle = jnp.where(jnp.signbit(x), _PI - (angle - _PI_LO), angle)
-    angle = jnp.where(ratio > 2.0**60, _ATANHI[3] + 0.5 * _PI_LO, angle)  # along the y axis: +-pi/2
-    return jnp.where(jnp.signbit(y), -angle, angle)
-
-
 #: The most columns kept as columns: a state's or a row's (6 to 12), not a foil table's hundreds of rows
 #: (JAX's searchsorted lays them beside its queries), whose every operation would become hundreds.
 _WIDEST = 16
@@ -279,9 +241,9 @@ class _Stacked:
 
 
 def _vectorised(jax, function):
-    """``function`` evaluated from its jaxpr again, sin, cos, atan2 and stacked columns as the comment
-    above says (the jaxprs of ``scan``, ``cond`` and ``while`` rewritten the same way, calls of jitted
-    functions inlined)."""
+    """``function`` evaluated from its jaxpr again, sin and cos and stacked columns as the comment above says
+    (the jaxprs of ``scan``, ``cond`` and ``while`` rewritten the same way, calls of jitted functions
+    inlined)."""
     jnp = jax.numpy
     try:
         from jax.extend.core import ClosedJaxpr, Literal
@@ -308,8 +270,6 @@ def _vectorised(jax, function):
             if id(x) not in trigonometry:
                 trigonometry[id(x)] = x, sincos(jnp, x)
             return [trigonometry[id(x)][1][primitive.name == "cos"]]
-        if primitive.name == "atan2" and values[0].dtype == jnp.float64:
-            return [atan2(jnp, *values)]
         outs = primitive.bind(*values, **params)
         return outs if primitive.multiple_results else [outs]
 
