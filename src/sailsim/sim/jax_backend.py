@@ -356,9 +356,9 @@ DTYPES = ("float64", "float32")
 
 
 #: The fewest boat-steps (boats times steps) of a run on a CPU that :func:`simulate_batch_jax` compiles
-#: through :func:`_vectorised` by default: on 2 cores its program of the Fig. 4 closed loop took about 2 s
-#: longer to compile and saved 0.65 to 0.8 us a boat-step (``benchmarks/jax_batched.py``), about even
-#: at 3 million.
+#: through :func:`_vectorised` by default.  On 2 cores its program of the Fig. 4 closed loop saved 0.4 us
+#: (sampled controller) to 0.5 us (continuous) a boat-step at N = 10,000, about 2 s at this size, and took
+#: 2 to 8 s longer to compile (load 1 to 4), which JAX's persistent cache pays once per machine.
 VECTORISE_FROM = 2**22
 
 
