@@ -219,8 +219,8 @@ def sincos(jnp, x):
                                      - y0 * y1))
     quadrant = n.astype(jnp.int32) & 3
     odd, negative = (quadrant & 1) == 1, (quadrant & 2) == 2  # sin(y + pi/2) = cos y, sin(y + pi) = -sin y
-    return (jnp.where(negative, -1.0, 1.0) * jnp.where(odd, cos, sin),
-            jnp.where(negative != odd, -1.0, 1.0) * jnp.where(odd, sin, cos))
+    sine, cosine = jnp.where(odd, cos, sin), jnp.where(odd, sin, cos)
+    return jnp.where(negative, -sine, sine), jnp.where(negative != odd, -cosine, cosine)
 
 
 #: The most columns kept as columns: a state's or a row's (6 to 12), not a foil table's hundreds of rows
