@@ -267,9 +267,10 @@ def _vectorised(jax, function):
     def apply(primitive, params, values):
         if primitive.name in ("sin", "cos") and values[0].dtype == jnp.float64:
             x = values[0]
-            if id(x) not in trigonometry:
-                trigonometry[id(x)] = x, sincos(jnp, x)
-            return [trigonometry[id(x)][1][primitive.name == "cos"]]
+            entry = trigonometry.get(id(x))
+            if entry is None or entry[0] is not x:
+                entry = trigonometry[id(x)] = x, sincos(jnp, x)
+            return [entry[1][primitive.name == "cos"]]
         outs = primitive.bind(*values, **params)
         return outs if primitive.multiple_results else [outs]
 
