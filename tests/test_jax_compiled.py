@@ -91,6 +91,8 @@ def test_long_cpu_runs_are_vectorised_by_default(monkeypatch):
     numbers either way (to the sin's and cos's rounding)."""
     from sailsim.sim import jax_backend
 
+    if _jax().default_backend() != "cpu":
+        pytest.skip("the rewrite is the default on a CPU only")
     calls = []
     rewrite = jax_backend._vectorised
     monkeypatch.setattr(jax_backend, "_vectorised", lambda *args: calls.append(1) or rewrite(*args))
@@ -101,7 +103,7 @@ def test_long_cpu_runs_are_vectorised_by_default(monkeypatch):
     assert calls == []
     monkeypatch.setattr(jax_backend, "VECTORISE_FROM", 21)
     vectorised = simulate_batch_jax("3dof", case.boat, state0, **options)
-    assert calls == [1] and jax.default_backend() == "cpu"
+    assert calls == [1]
     np.testing.assert_allclose(vectorised.final, plain.final, rtol=1e-13, atol=1e-13)
 
 

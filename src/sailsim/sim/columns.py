@@ -27,7 +27,7 @@ import numpy as np
 
 from . import straight as _straight
 from .core import Hold, flow_at
-from .straight import SymArray, TraceError, _code, _kind, _Var
+from .straight import SymArray, TraceError, _code, _inputs, _kind
 
 __all__ = ["ColumnsLoop", "columns_code"]
 
@@ -112,22 +112,14 @@ def _batched(tree, count: int, names: list, columns: list, every: bool, seen: di
 def _walked(tree, count: int, names: list, columns: list, every: bool, seen: dict):
     kind = type(tree)
     if kind is np.ndarray and tree.ndim and tree.shape[0] == count:
-        cells = np.empty((1, *tree.shape[1:]), dtype=object)
-        letter = _letter(tree)
-        for index in np.ndindex(tree.shape[1:]):
-            names.append(f"a{len(names)}")
-            cells[(0, *index)] = _Var(names[-1], letter)
-            columns.append(tree[(slice(None), *index)])
-        return SymArray(cells)
+        symbolic = _inputs((1, *tree.shape[1:]), _letter(tree), names)
+        columns.extend(tree[(slice(None), *index)] for index in np.ndindex(tree.shape[1:]))
+        return symbolic
     if every and (kind is np.ndarray or kind in (float, int, bool) or isinstance(tree, np.generic)):
         array = np.asarray(tree)
-        letter = _letter(array)
-        cells = np.empty(array.shape, dtype=object)
-        for index in np.ndindex(array.shape):
-            names.append(f"a{len(names)}")
-            cells[index] = _Var(names[-1], letter)
-            columns.append(array[index])
-        return SymArray(cells)
+        symbolic = _inputs(array.shape, _letter(array), names)
+        columns.extend(array[index] for index in np.ndindex(array.shape))
+        return symbolic
     if dataclasses.is_dataclass(tree) and not isinstance(tree, type):
         changes = {}
         for f in dataclasses.fields(tree):

@@ -595,6 +595,16 @@ def _leaves(tree, values: list, key: list) -> None:
         raise TraceError(f"a leaf of type {kind.__name__}")
 
 
+def _inputs(shape: tuple, letter: str, names: list) -> SymArray:
+    """A :class:`SymArray` of ``shape`` whose cells are new inputs of kind ``letter`` ("f", "i" or "b"),
+    their names appended to ``names`` in C order."""
+    cells = np.empty(shape, dtype=object)
+    for index in np.ndindex(shape):
+        names.append(f"a{len(names)}")
+        cells[index] = _Var(names[-1], letter)
+    return SymArray(cells)
+
+
 def _symbolic(tree, names: list):
     """``tree`` with its arrays and numbers replaced by recorded inputs (their names appended to
     ``names``): an array by a :class:`SymArray` of its shape, a number by a 0-d one."""
@@ -602,11 +612,7 @@ def _symbolic(tree, names: list):
     if kind is np.ndarray or kind in (float, int, bool) or isinstance(tree, np.generic):
         array = np.asarray(tree)
         letter = "b" if array.dtype.kind == "b" else "i" if array.dtype.kind in "iu" else "f"
-        cells = np.empty(array.shape, dtype=object)
-        for index in np.ndindex(array.shape):
-            names.append(f"a{len(names)}")
-            cells[index] = _Var(names[-1], letter)
-        return SymArray(cells)
+        return _inputs(array.shape, letter, names)
     if isinstance(tree, tuple):
         items = [_symbolic(item, names) for item in tree]
         return kind(*items) if hasattr(tree, "_fields") else tuple(items)
