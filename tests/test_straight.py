@@ -221,3 +221,35 @@ def test_loops_that_compute_alike_share_their_straight_line_derivative():
     assert loop(case.boat, OpenLoop(-0.3, 0.1))._rates is first._rates
     other = dataclasses.replace(case.boat, name="another")
     assert loop(other, OpenLoop(-0.5, 0.0))._rates is not first._rates
+
+
+def _foil_boats():
+    from sailsim.presets import DEFAULT_BOAT
+    from test_foils import STALL_BOAT, boat_of, table_foil
+
+    return {"stall": STALL_BOAT, "naca0015": boat_of(DEFAULT_BOAT, table_foil)}
+
+
+@pytest.mark.parametrize("foils", ["stall", "naca0015"])
+def test_a_boat_of_other_foils_runs_straight_with_the_generic_numbers(foils):
+    """The sail's trim and the rudder's inverse of a stall or table foil are look-ups (allocation): they
+    trace to a short loop, which gives the generic code's derivatives, samples and run."""
+    scenario = dataclasses.replace(numpy_run("step_response", t_final=40.0), boat=_foil_boats()[foils])
+    run = Run(scenario)
+    loop, fast = run.loop, run.straight
+    rng = np.random.default_rng(11)
+    for t in (0.0, 13.3, 31.7):
+        y = run.y.copy()
+        y[0, :6] += rng.normal(scale=[20.0, 20.0, 1.0, 0.5, 0.2, 0.1])
+        close(fast.derivative(t, y, run.hold), loop.derivative(t, y, run.hold))
+        y1, hold1 = fast.sample(t, y, run.hold)
+        y0, hold0 = loop.sample(t, y, run.hold)
+        close(y1, y0)
+        close(fast.row(t, y1, hold1)[1], loop.row(t, y0, hold0)[1])
+    assert fast._rates.cache and all(entry is not False for entry in fast._rates.cache.values())
+    generic = Run(scenario)
+    generic.straight = generic.loop
+    generic.advance(scenario.t_final)
+    expected, result = generic.result(), simulate(scenario)
+    for column in expected.names:
+        np.testing.assert_allclose(result[column], expected[column], rtol=1e-9, atol=1e-9, err_msg=column)

@@ -19,8 +19,11 @@ branch on array values), so that they run per boat in a batch and under ``jax.ji
   (not the extremes themselves, where the drive is stationary) and of the travel's ends; from it and from
   the best candidate at least 20 deg away (another basin) it climbs by three-point parabolic steps of
   shrinking spacing (each keeps the best of its points, so the drive never falls), within the travel.
-  The best angle depends only on ``beta``, so for one sail in NumPy :func:`sail_angle` looks it up in a
-  table of :func:`search` over ``beta`` (made once per sail and travel) and polishes it by one step.
+  The best angle depends only on ``beta``, so for one sail (plain fields, one travel) :func:`sail_angle`
+  looks it up in a table of :func:`search` over ``beta`` (made once per sail and travel, in NumPy) and
+  polishes it by one step; the rudder's inverse likewise.  The look-ups are written in the array
+  namespace, so NumPy, the straight-line tracer and JAX compute the same few operations (a table foil's
+  full search is some 20,000 operations of one boat).
 """
 
 from __future__ import annotations
@@ -99,7 +102,7 @@ def rudder_allocation(u, speed, boat, rho_water, speed_floor):
     limit = boat.limits.delta_r_max
     low, high = lift_extremes(rudder)
     low, high = xp.maximum(low, -limit), xp.minimum(high, limit)
-    if type(target) is np.ndarray and np.ndim(low) == 0 and np.ndim(high) == 0 and _one(rudder):
+    if np.ndim(low) == 0 and np.ndim(high) == 0 and _one(rudder):
         delta_r, saturated = _inverse_looked_up(target, rudder, float(low), float(high))
     else:
         delta_r, saturated = lift_inverse(target, rudder, low, high)
@@ -108,22 +111,27 @@ def rudder_allocation(u, speed, boat, rho_water, speed_floor):
 
 @by_identity(maxsize=16)
 def _lift_table(foil, low: float, high: float):
-    """``(angles, C_L)`` on ``_TABLE_SIZE`` angles from ``low`` to ``high`` (rad), ``C_L`` rising."""
+    """``(lifts, angles, slopes)``: ``C_L`` (rising) on ``_TABLE_SIZE`` angles from ``low`` to ``high``
+    (rad), and the slope of the angle in ``C_L`` on each interval (as ``np.interp`` computes it)."""
     angles = np.linspace(low, high, _TABLE_SIZE)
-    return angles, coefficients(angles, foil)[1]
+    lifts = coefficients(angles, foil)[1]
+    return lifts, angles, (angles[1:] - angles[:-1]) / (lifts[1:] - lifts[:-1])
 
 
 def _inverse_looked_up(target, foil, low: float, high: float):
-    """:func:`lift_inverse` for one foil in NumPy: the inverse of :func:`_lift_table` by linear
-    interpolation (of 721 points: within about 1e-6 rad), then one Newton step (finite differences)."""
-    angles, lifts = _lift_table(foil, low, high)
+    """:func:`lift_inverse` for one foil (plain fields; any namespace): the inverse of :func:`_lift_table`
+    by linear interpolation (of 721 points: within about 1e-6 rad; ``np.interp``'s formula, written out so
+    that it also traces), then one Newton step (finite differences)."""
+    xp = namespace(target)
+    lifts, angles, slopes = _lift_table(foil, low, high)
     saturated = (target <= lifts[0]) | (target >= lifts[-1])
-    goal = np.clip(target, lifts[0], lifts[-1])
-    x = np.interp(goal, lifts, angles)
-    lift = coefficients(np.stack([x, x + _STEP], axis=-1), foil)[1]
+    goal = xp.clip(target, lifts[0], lifts[-1])
+    k = xp.clip(xp.searchsorted(lifts, goal, side="right") - 1, 0, _TABLE_SIZE - 2)
+    x = xp.take(slopes, k) * (goal - xp.take(lifts, k)) + xp.take(angles, k)
+    lift = coefficients(xp.stack([x, x + _STEP], axis=-1), foil)[1]
     slope = (lift[..., 1] - lift[..., 0]) / _STEP
-    x = np.clip(x - (lift[..., 0] - goal) / np.where(slope > 0.0, slope, np.inf), low, high)
-    return np.where(target >= lifts[-1], high, np.where(target <= lifts[0], low, x)), saturated
+    x = xp.clip(x - (lift[..., 0] - goal) / xp.where(slope > 0.0, slope, math.inf), low, high)
+    return xp.where(target >= lifts[-1], high, xp.where(target <= lifts[0], low, x)), saturated
 
 
 def _drive(delta, flow, sail):
@@ -152,9 +160,9 @@ def sail_angle(v_as, sail, delta_s_max):
     """The sail angle ``delta_s`` (rad) of largest forward force for the apparent velocity ``v_as`` (body
     frame, a :class:`~sailsim.physics.frames.Vector` or ``(..., 3)``, m/s), within
     ``[-delta_s_max, delta_s_max]``, any sail model (module docstring):
-    looked up for one sail and one travel in NumPy (fields of numbers and tuples), else searched."""
+    looked up for one sail and one travel (fields of numbers and tuples), else searched."""
     v_as = vector(v_as)
-    if type(v_as.x) is np.ndarray and isinstance(delta_s_max, (int, float)) and _one(sail):
+    if isinstance(delta_s_max, (int, float)) and _one(sail):
         return _looked_up(v_as, sail, float(delta_s_max))
     return search(v_as, sail, delta_s_max)
 
@@ -173,15 +181,17 @@ def _table(sail, delta_s_max: float) -> np.ndarray:
 
 
 def _looked_up(v_as, sail, delta_s_max: float):
-    """:func:`sail_angle` from :func:`_table`: the best of the two neighbouring entries and their linear
-    interpolation (exact where the best angle is linear in ``beta``, as with (11)), then one parabolic step
-    on finite differences (a Newton step), reaching as far as a step of the table."""
+    """:func:`sail_angle` from :func:`_table` (one sail of plain fields, one travel; any namespace): the
+    best of the two neighbouring entries and their linear interpolation (exact where the best angle is
+    linear in ``beta``, as with (11)), then one parabolic step on finite differences (a Newton step),
+    reaching as far as a step of the table."""
     table = _table(sail, delta_s_max)
     flow = _flow(v_as)
+    xp = namespace(flow[0])
     position = (flow[0] + math.pi) * ((_TABLE_SIZE - 1) / (2.0 * math.pi))
-    k = np.clip(position.astype(np.intp), 0, _TABLE_SIZE - 2)
-    left, right = table[k], table[k + 1]
-    candidates = np.concatenate([left + (position - k) * (right - left), left, right], axis=-1)
+    k = xp.clip(xp.astype(position, xp.int64), 0, _TABLE_SIZE - 2)
+    left, right = xp.take(table, k), xp.take(table, k + 1)
+    candidates = xp.concat([left + (position - k) * (right - left), left, right], axis=-1)
     drive = _drive(candidates, flow, sail)
     x, value = _parabolic(_best(candidates, drive), _best(drive, drive), _STEP, _TABLE_STEP,
                           np.asarray(delta_s_max)[..., None], flow, sail)

@@ -78,10 +78,11 @@ def _kind(x) -> str:
 
 
 #: The most operations a trace of one boat may record: beyond, the generic code runs.  Straight-line code
-#: costs about 50 ns an operation; a loop that long searches a grid (a table foil's numeric trim: some
-#: 21,000 operations, 1.1 ms a derivative), which the generic code does in a few NumPy operations on
-#: the whole grid, and its trace and compilation (1 s) are not paid back.  A stall-foil boat's (6,000)
-#: runs 2.4 times as fast as the generic code.
+#: costs about 50 ns an operation; a loop that long searches a grid one angle at a time (a foil's full
+#: numeric trim, :func:`sailsim.control.allocation.search`: some 20,000 operations), which the generic code
+#: does in a few NumPy operations on the whole grid, and its trace and compilation (1 s) are not paid
+#: back.  A stall or table foil's trim and rudder inverse are look-ups: its Fig. 4 loop traces to 700 to
+#: 800 operations and runs about 10 times as fast as the generic code.
 MOST_OPERATIONS = 10_000
 #: While :mod:`sailsim.sim.columns` records: the NumPy form of each template whose Python form is not one;
 #: and the most operations the record in progress may hold.
