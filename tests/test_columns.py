@@ -17,12 +17,13 @@ from sailsim.sim.batch import _Engine
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def cases(name: str, count: int = 3) -> list:
-    """``count`` scenarios of an example, its heading controller sampled at 10 Hz, that differ in wind
-    direction, sail area and (with a heading controller) the gain k1 and the reference's headings."""
+def cases(name: str, count: int = 3, sampled: bool = True) -> list:
+    """``count`` scenarios of an example, its heading controller sampled at 10 Hz (or continuous), that
+    differ in wind direction, sail area and (with a heading controller) the gain k1 and the reference's
+    headings."""
     base = load_scenario(EXAMPLES / f"{name}.toml")
     control = base.control
-    if isinstance(control, HeadingControl):
+    if isinstance(control, HeadingControl) and sampled:
         control = dataclasses.replace(control, sampling=10.0)
     out = []
     for k in range(count):
@@ -69,12 +70,15 @@ def same(fast, generic) -> None:
             np.testing.assert_array_equal(getattr(fast, name)[key], value, err_msg=f"{name}[{key}]")
 
 
-@pytest.mark.parametrize("name", ["step_response", "gusty_course", "beam_reach", "triangle"])
-def test_a_batch_through_the_columns_code_is_the_generic_batch_number_for_number(name, monkeypatch):
+@pytest.mark.parametrize("name, sampled", [
+    ("step_response", True), ("gusty_course", True), ("beam_reach", True), ("triangle", True),
+    ("step_response", False), ("triangle", False)])
+def test_a_batch_through_the_columns_code_is_the_generic_batch_number_for_number(name, sampled, monkeypatch):
     """Per-boat winds, sail areas and gains; a gusty wind (a function of time); an open loop; a mission's
-    guidance: the same states, angles, means and controller outputs, and the columns code ran every call
-    (the first of each kind checked against the generic code)."""
-    fast, generic, ran = runs(cases(name), monkeypatch)
+    guidance; the heading controller sampled or continuous (its flow in the derivative): the same states,
+    angles, means and controller outputs, and the columns code ran every call (the first of each kind
+    checked against the generic code)."""
+    fast, generic, ran = runs(cases(name, sampled=sampled), monkeypatch)
     same(fast, generic)
     assert ran and all(ran)
 
@@ -103,19 +107,18 @@ def test_a_per_boat_array_that_is_not_one_leaves_the_call_to_the_generic_code():
                                   simulate_batch("3dof", shared, state0, **options).final)
 
 
-def test_a_continuous_controller_or_one_boat_runs_without_the_columns_code():
-    """The continuous controller's flow is read at every stage: the derivative reads the controller."""
+def test_one_boat_runs_without_the_columns_code():
+    """One boat runs through the one-boat straight-line code (sailsim.sim.straight) instead."""
     case = load_scenario(EXAMPLES / "step_response.toml")
-    state0 = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0], (2, 1))
-    for control, count in ((case.control, 2), (dataclasses.replace(case.control, sampling=10.0), 1)):
-        engine = _Engine("3dof", case.boat, state0[:count], t_final=1.0, dt=0.1, method="rk4",
-                         environment=case.environment, wind=np.array([-5.0, 0.0, 0.0]), current=np.zeros(3),
-                         delta_s=0.0, delta_r=0.0, controller=scenario_controller(control, None, case.boat,
-                                                                                  case.environment),
-                         actuators=None, sensors=None, exact=True, record_every=None, mean_window=0.0,
-                         mean_columns=())
-        engine.use_columns()
-        assert "columns" not in vars(engine)
+    state0 = np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
+    engine = _Engine("3dof", case.boat, state0, t_final=1.0, dt=0.1, method="rk4",
+                     environment=case.environment, wind=np.array([-5.0, 0.0, 0.0]), current=np.zeros(3),
+                     delta_s=0.0, delta_r=0.0, controller=scenario_controller(case.control, None, case.boat,
+                                                                              case.environment),
+                     actuators=None, sensors=None, exact=True, record_every=None, mean_window=0.0,
+                     mean_columns=())
+    engine.use_columns()
+    assert "columns" not in vars(engine)
 
 
 def test_a_trace_too_long_to_write_out_is_refused():

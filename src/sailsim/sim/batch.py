@@ -19,8 +19,8 @@ a shared instant.  A boat whose state becomes non-finite is marked failed and fr
 state; the others go on.
 
 In NumPy, one boat's derivative runs through straight-line code of floats (:mod:`sailsim.sim.straight`)
-and, with a sampled controller, N boats' derivative and samples through straight-line NumPy code on their
-columns (:mod:`sailsim.sim.columns`): the generic code's operations without its Python, the same numbers.
+and N boats' derivative and samples through straight-line NumPy code on their columns
+(:mod:`sailsim.sim.columns`): the generic code's operations without its Python, the same numbers.
 
 Memory: the engine keeps a few ``(N, m)`` arrays; the history ``(n_rows, N, n)`` is stored only when
 ``record_every`` asks for it.  On glibc it asks malloc to keep the memory of its temporaries between stages
@@ -281,7 +281,7 @@ class _Engine(Loop):
     def advance(self, y, hold, failed, t_failed, t_new):
         """One step to ``t_new``; a boat whose new state is not finite fails and keeps its old state (in
         NumPy: through the straight-line code of :mod:`sailsim.sim.straight` for one boat, of
-        :mod:`sailsim.sim.columns` for N with a sampled controller)."""
+        :mod:`sailsim.sim.columns` for N)."""
         xp = namespace(y)
         derivative = self.derivative
         if xp is np and self.count == 1:
@@ -300,9 +300,9 @@ class _Engine(Loop):
 
     def use_columns(self) -> None:
         """Run N boats' derivative and samples through straight-line NumPy code (``self.columns``, a
-        :class:`sailsim.sim.columns.ColumnsLoop`) where the controller is sampled (N >= 2): the NumPy
-        driver's choice, made there (the JAX engine's attributes are its compiled run's key)."""
-        if self.count > 1 and not self.continuous:
+        :class:`sailsim.sim.columns.ColumnsLoop`) for N >= 2: the NumPy driver's choice, made there (the
+        JAX engine's attributes are its compiled run's key)."""
+        if self.count > 1:
             self.columns = ColumnsLoop(self, self.count)
 
     def summands(self, t, y, hold):

@@ -3,17 +3,19 @@ out as NumPy operations on the boats' ``(N,)`` columns.
 
 For a batch of a few thousand boats, the generic kernels' Python (the :class:`sailsim.physics.frames.Vector`
 algebra, the namespace and memo look-ups, the tests of structural zeros) costs about as much as their
-arithmetic.  The derivative of a loop whose controller is sampled (it reads the held command, not the
-controller) is traced once on symbolic arrays of one boat, as :func:`sailsim.sim.straight.straight` traces
-one boat's loop: the state, the held command, the time, the wind and current, and every per-boat number of
-the boat, the environment and the actuators (an array whose first axis is the batch's) are its inputs,
-every shared number a constant.  Each recorded operation is then written as the same NumPy operation on
-the N boats' columns (``np.where`` for a choice, NumPy's own functions), so the code computes what the
-generic code computes, operation by operation, with the operations that feed no output left out.
+arithmetic.  The derivative of the loop is traced once on symbolic arrays of one boat, as
+:func:`sailsim.sim.straight.straight` traces one boat's loop: the state, the held command (of a sampled
+controller; a continuous one's hold and numbers, as its flow is read at every stage), the time, the wind
+and current, and every per-boat number of the boat, the environment and the actuators (an array whose
+first axis is the batch's) are its inputs, every shared number a constant.  Each recorded operation is
+then written as the same NumPy operation on the N boats' columns (``np.where`` for a choice, NumPy's own
+functions), so the code computes what the generic code computes, operation by operation, with the
+operations that feed no output left out.
 
 The first evaluation is checked against the generic code, number for number: where they differ (an array
 taken for a per-boat one that is not, such as a shared ``(3,)`` triple in a batch of three boats) or where
-the loop does not trace, the generic code runs, as it does for a continuous controller.
+the loop does not trace, the generic code runs.  A continuous controller's flow is part of the derivative:
+its hold (state, measurement) is then an input of the derivative too.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import re
 
 import numpy as np
 
+from ..control.interface import check_command
 from . import straight as _straight
 from .core import Hold, flow_at
 from .straight import SymArray, TraceError, _code, _inputs, _kind
@@ -100,6 +103,8 @@ def _batched(tree, count: int, names: list, columns: list, every: bool, seen: di
     other number or array too (whole, a cell each); the rest (and dataclasses' other fields) as it is.
     Without ``every``, sailsim's objects (a controller, its reference) are walked attribute by attribute
     too, each once (``seen``: id -> its replacement, so that an object met twice is one)."""
+    if every:  # arguments: each leaf its own inputs, in _flat's order (an array met twice is two)
+        return _walked(tree, count, names, columns, every, {})
     if seen is None:
         seen = {}
     if id(tree) in seen:
@@ -188,15 +193,19 @@ def _flat(tree, count: int, columns: list, key: list) -> None:
 def _columns_code(given: dict):
     """The writer of an output's arrays for the N boats (:func:`sailsim.sim.straight._result`'s ``leaf``):
     an array given as an argument as the argument itself (``_given[i]``, ``given`` mapping the symbolic
-    arguments' ids to their positions); another array of one boat as the ``(N, ...)`` array of its cells'
-    columns (a 0-d one as a 0-d array); None for another part."""
+    arguments' ids to their positions); another array of one boat (traced, or a constant one whose first
+    axis is the boat's) as the ``(N, ...)`` array of its cells' columns (a 0-d one as a 0-d array); None
+    for another part."""
 
     def code(tree) -> str | None:
         if id(tree) in given:
             return f"_given[{given[id(tree)]}]"
-        if type(tree) is not SymArray:
+        if type(tree) is np.ndarray and tree.ndim and tree.shape[0] == 1 and tree.dtype.kind in "fbi":
+            cells = tree  # a constant array of the traced boat's: the same for every boat
+        elif type(tree) is SymArray:
+            cells = tree.cells
+        else:
             return None
-        cells = tree.cells
         kinds = {_kind(c) for c in cells.flat} or {"f"}  # an empty array: float64, as the kernels make it
         dtype = "_bool" if kinds <= {"b"} else "_int" if kinds <= {"b", "i"} else "_float"
         if not cells.ndim:
@@ -376,22 +385,36 @@ def _writeable(tree) -> bool:
 
 
 class ColumnsLoop:
-    """The derivative and the samples of the N-boat :class:`sailsim.sim.core.Loop` ``loop`` (N >= 2, a
-    sampled controller: the derivative reads its held command, not the controller) through straight-line
-    NumPy code (module docstring), the loop's own methods where that cannot run: the same numbers.  What
-    reads only the held command and the loop's constants is computed once per command."""
+    """The derivative and the samples of the N-boat :class:`sailsim.sim.core.Loop` ``loop`` (N >= 2) through
+    straight-line NumPy code (module docstring), the loop's own methods where that cannot run: the same
+    numbers.  What reads only the held command (a sampled controller's) or the hold (a continuous one's,
+    whose flow the derivative reads at every stage) and the loop's constants is computed once per hold."""
 
     def __init__(self, loop, count: int):
         self.loop = loop
         plant = ("boat", "environment", "actuators")
-        self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
-            t, y, Hold(None, None, command))[0], plant, 1)
-        self._sample = _Columns(loop, count, type(loop).sample, (*plant, "controller", "sensors"), 0)
+        every = (*plant, "controller", "sensors")
+        if loop.continuous:
+            self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold), every, 1)
+        else:
+            self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
+                t, y, Hold(None, None, command))[0], plant, 1)
+        self._sample = _Columns(loop, count, type(loop).sample, every, 0)
 
     def derivative(self, t, y, hold):
-        """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative`."""
-        out = self._rates(t, hold.command, t, y)
-        return self.loop.derivative(t, y, hold) if out is None else out
+        """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative` (a continuous
+        controller's command checked as the loop checks it)."""
+        loop = self.loop
+        if not loop.continuous:
+            out = self._rates(t, hold.command, t, y)
+            return loop.derivative(t, y, hold) if out is None else out
+        out = self._rates(t, hold, t, y)
+        if out is None:
+            return loop.derivative(t, y, hold)
+        y_dot, command = out
+        if loop.check and not (np.isfinite(command.delta_s).all() and np.isfinite(command.delta_r).all()):
+            check_command(command, loop.controller, t)
+        return y_dot
 
     def sample(self, t, y, hold):
         """``(y, hold)`` after the controller's sample at ``t`` (s), as
