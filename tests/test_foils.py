@@ -430,7 +430,7 @@ def test_a_table_sampled_from_11_reproduces_the_papers_polar_and_runs_on_every_e
     np.testing.assert_allclose(speeds["table"], speeds["paper"], rtol=5e-3)
 
     def batched(runs, backend):
-        return simulate_scenarios(runs, dt=0.05, backend=backend, mean_window=10.0, record_every=40)
+        return simulate_scenarios(runs, dt=0.1, backend=backend, mean_window=10.0, record_every=20)
 
     # each batched engine's table runs against the paper model's runs on NumPy (JAX's are NumPy's to 1e-8
     # on the paper model: tests/test_controller_interface.py, tests/test_jax_backend.py)
