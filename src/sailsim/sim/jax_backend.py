@@ -223,6 +223,13 @@ def sincos(jnp, x):
     return jnp.where(negative, -sine, sine), jnp.where(negative != odd, -cosine, cosine)
 
 
+def _stored(jnp, value):
+    """``value``, bit for bit, divided by a one XLA cannot fold (``value == value``: 1, or 0 for a NaN, which
+    stays a NaN): XLA computes a division once and stores it, where it copies cheap operations such as a
+    sine's 40 into every fused loop that reads them (four or five for a sine of the heading)."""
+    return value / jnp.equal(value, value).astype(value.dtype)
+
+
 #: The most columns kept as columns: a state's or a row's (6 to 12), not a foil table's hundreds of rows
 #: (JAX's searchsorted lays them beside its queries), whose every operation would become hundreds.
 _WIDEST = 16
@@ -269,7 +276,7 @@ def _vectorised(jax, function):
             x = values[0]
             entry = trigonometry.get(id(x))
             if entry is None or entry[0] is not x:
-                entry = trigonometry[id(x)] = x, sincos(jnp, x)
+                entry = trigonometry[id(x)] = x, tuple(_stored(jnp, v) for v in sincos(jnp, x))
             return [entry[1][primitive.name == "cos"]]
         outs = primitive.bind(*values, **params)
         return outs if primitive.multiple_results else [outs]
