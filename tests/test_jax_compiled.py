@@ -1,4 +1,5 @@
-"""How the JAX engine compiles: fdlibm's sin and cos, stacked columns kept as columns, float32, devices."""
+"""How the JAX engine compiles: fdlibm's sin and cos, each computed once, stacked columns kept as columns,
+float32, devices."""
 
 from __future__ import annotations
 
@@ -66,6 +67,35 @@ def test_vectorised_keeps_stacked_columns_and_replaces_float64_sin_and_cos():
     assert not primitives & {"stack", "concatenate", "sin", "cos"}, primitives
     np.testing.assert_allclose(jax.jit(rewritten)(y), jax.jit(step)(y), rtol=1e-15, atol=1e-15)
     assert jax.jit(rewritten)(y)[3] == y[3, 1]  # the non-finite row kept its state, as the plain one
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_vectorised_computes_a_shared_sine_once(dtype):
+    """A sine read by three fused loops (each ending in a square root) is computed once, not copied into
+    each of them: XLA's optimised program holds one sine and one cosine (float64: fdlibm's, one rounding to
+    the quadrant each; float32: XLA's own), and the numbers are the plain function's."""
+    import re
+
+    _jax()
+    jnp = jax.numpy
+
+    def f(y):
+        sin = jnp.sin(y[:, 0])
+        return (jnp.sqrt(sin + y[:, 1]), jnp.sqrt(sin * y[:, 2]), jnp.sqrt(sin - y[:, 3]) / y[:, 1],
+                jnp.cos(y[:, 0]) / y[:, 2])
+
+    y = np.random.default_rng(2).uniform(1.0, 2.0, (1000, 4)).astype(dtype)
+    with jax.enable_x64(dtype == "float64"):
+        rewritten = jax.jit(_vectorised(jax, f))
+        program = rewritten.lower(y).compile().as_text()
+        values, plain = rewritten(y), jax.jit(f)(y)
+    operations = ("round-nearest-even", "sine", "cosine")
+    counts = {op: len(re.findall(rf"= \S+ {op}\(", program)) for op in operations}
+    assert counts == ({"round-nearest-even": 2, "sine": 0, "cosine": 0} if dtype == "float64" else
+                      {"round-nearest-even": 0, "sine": 1, "cosine": 1}), counts
+    rtol = 1e-15 if dtype == "float64" else 0.0
+    for value, reference in zip(values, plain):
+        np.testing.assert_allclose(value, reference, rtol=rtol, atol=0.0)
 
 
 def test_vectorised_keeps_a_wide_array_whole():

@@ -20,7 +20,8 @@ How a long run is compiled on a CPU (:func:`_vectorised`, from ``VECTORISE_FROM`
 ``vectorise=True``): the run's jaxpr is evaluated once more, its float64 ``sin`` and ``cos`` in fdlibm's
 polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked from its columns
 kept as those columns (XLA would fuse the models' last operations into one loop over the stacked array,
-which it does not vectorise).  On a CPU a step then takes a half to a third of the time
+which it does not vectorise), each sine and cosine (float32's too) computed once and stored (XLA would
+copy its polynomial into every loop that reads it).  On a CPU a step then takes a half to a third of the time
 (``benchmarks/jax_batched.py``); the numbers move by the sin's and cos's rounding only.  (``atan2`` stays
 XLA's: its own polynomial, vectorised; fdlibm's in its place made the continuous Fig. 4 batch a quarter
 slower.)
@@ -178,7 +179,9 @@ def _columns(y) -> tuple:
 # run's jaxpr again with (1) fdlibm's sin and cos in float64 arithmetic, which XLA vectorises, and (2) an
 # (N, m) array stacked from columns kept as those columns, as long as what uses it works column by column
 # (slices, squeezes, elementwise operations, broadcasts of a column, reductions over the columns); where
-# the whole array is needed it is stacked then.  Same operations on the same numbers otherwise: the
+# the whole array is needed it is stacked then; and (3) each sine and cosine stored (_stored): XLA's fusion
+# copies cheap operations into each fused loop that reads them, a sine's 40 into four or five loops, which
+# had made two fifths of a continuous Fig. 4 step.  Same operations on the same numbers otherwise: the
 # results move by the sin's and cos's rounding only (within 1 ulp of libm's).
 
 # FreeBSD msun, from Sun's fdlibm (1993): e_rem_pio2.c reduces x by n pi/2 with pi/2 in three 33-bit parts
@@ -225,8 +228,8 @@ def sincos(jnp, x):
 
 def _stored(jnp, value):
     """``value``, bit for bit, divided by a one XLA cannot fold (``value == value``: 1, or 0 for a NaN, which
-    stays a NaN): XLA computes a division once and stores it, where it copies cheap operations such as a
-    sine's 40 into every fused loop that reads them (four or five for a sine of the heading)."""
+    stays a NaN): XLA's fusion does not copy a division into the loops that read it (an expensive
+    operation) but computes it once, with what it is made of, and stores it."""
     return value / jnp.equal(value, value).astype(value.dtype)
 
 
@@ -279,6 +282,8 @@ def _vectorised(jax, function):
                 entry = trigonometry[id(x)] = x, tuple(_stored(jnp, v) for v in sincos(jnp, x))
             return [entry[1][primitive.name == "cos"]]
         outs = primitive.bind(*values, **params)
+        if primitive.name in ("sin", "cos"):  # float32's: XLA's polynomial, copied like fdlibm's
+            return [_stored(jnp, outs)]
         return outs if primitive.multiple_results else [outs]
 
     def lazily(primitive, params, values):
