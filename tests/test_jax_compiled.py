@@ -98,6 +98,29 @@ def test_vectorised_computes_a_shared_sine_once(dtype):
         np.testing.assert_allclose(value, reference, rtol=rtol, atol=0.0)
 
 
+def test_vectorised_shifts_a_sine_by_a_scalar():
+    """The sine and cosine of a column less a scalar laid along it (a heading error ``psi - psi_r``) come
+    from the column's and the scalar's: XLA's program holds one fdlibm sine and cosine of a column (one
+    rounding to the quadrant each), and the numbers are the plain function's to the rounding of its
+    argument ``psi - psi_r`` (|psi| < 20 rad, values times |y| < 20)."""
+    import re
+
+    _jax()
+    jnp = jax.numpy
+
+    def f(y, t):
+        psi = y[:, 0]
+        error = psi - (0.3 * t + jnp.zeros_like(psi))
+        return jnp.sin(error) * y[:, 1], jnp.cos(error) * y[:, 1], jnp.sqrt(jnp.cos(psi) + 2.0)
+
+    y = np.random.default_rng(4).uniform(-20.0, 20.0, (1000, 2))
+    rewritten = jax.jit(_vectorised(jax, f))
+    program = rewritten.lower(y, 1.7).compile().as_text()
+    assert len(re.findall(r"= f64\[1000\]\{0\} round-nearest-even\(", program)) == 2
+    for value, reference in zip(rewritten(y, 1.7), jax.jit(f)(y, 1.7)):
+        np.testing.assert_allclose(value, reference, rtol=0.0, atol=2 * np.spacing(20.0) * 20.0)
+
+
 def test_vectorised_keeps_a_wide_array_whole():
     """A 721-row table laid beside a state's columns (as JAX's searchsorted does in a foil table's look-up)
     stays one (N, 727) array: kept as 727 columns, each elementwise operation on it would become 727 (the

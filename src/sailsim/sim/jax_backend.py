@@ -21,8 +21,9 @@ How a long run is compiled on a CPU (:func:`_vectorised`, from ``VECTORISE_FROM`
 polynomials (XLA on a CPU leaves them to libm, one number at a time) and a state stacked from its columns
 kept as those columns (XLA would fuse the models' last operations into one loop over the stacked array,
 which it does not vectorise), each sine and cosine (float32's too) computed once and stored (XLA would
-copy its polynomial into every loop that reads it).  On a CPU a step then takes a half to a third of the time
-(``benchmarks/jax_batched.py``); the numbers move by the sin's and cos's rounding only.  (``atan2`` stays
+copy its polynomial into every loop that reads it), that of a column plus a scalar from the column's.  On
+a CPU a step then takes a half to a third of the time (``benchmarks/jax_batched.py``); the numbers move by
+the sin's and cos's rounding only.  (``atan2`` stays
 XLA's: its own polynomial, vectorised; fdlibm's in its place made the continuous Fig. 4 batch a quarter
 slower.)
 
@@ -181,8 +182,11 @@ def _columns(y) -> tuple:
 # (slices, squeezes, elementwise operations, broadcasts of a column, reductions over the columns); where
 # the whole array is needed it is stacked then; and (3) each sine and cosine stored (_stored): XLA's fusion
 # copies cheap operations into each fused loop that reads them, a sine's 40 into four or five loops, which
-# had made two fifths of a continuous Fig. 4 step.  Same operations on the same numbers otherwise: the
-# results move by the sin's and cos's rounding only (within 1 ulp of libm's).
+# had made two fifths of a continuous Fig. 4 step; (4) the sine and cosine of a column shifted by a
+# scalar (the heading error psi - psi_r, psi_r the same for every boat) from those of the column and the
+# scalar's, sin(a + s) = sin a cos s + cos a sin s.  Same operations on the same numbers otherwise: the
+# results move by the sin's and cos's rounding only (within 1 ulp of libm's; (4): a few units of 2^-53,
+# no more than the rounding of a + s itself moves them).
 
 # FreeBSD msun, from Sun's fdlibm (1993): e_rem_pio2.c reduces x by n pi/2 with pi/2 in three 33-bit parts
 # and their tails (Cody and Waite), exact while |n| < 2^20; k_sin.c and k_cos.c are minimax polynomials
@@ -273,17 +277,56 @@ def _vectorised(jax, function):
         return value[:, j] if ndim(value) == 2 else value
 
     trigonometry = {}  # id(x) -> (x, (sin x, cos x)): a sin and a cos of one x computed once
+    uniform = {}  # id(v) -> (v, s): a column v (N,) each of whose elements is the scalar s
+    shifted = {}  # id(x) -> (x, a, s): x = a + s, a column a (N,) shifted by a scalar s
+
+    def scalar(value):
+        """The scalar that ``value`` is, or is a column of, or None."""
+        if ndim(value) == 0:
+            return value
+        entry = uniform.get(id(value))
+        return entry[1] if entry is not None and entry[0] is value else None
+
+    def trig(x):
+        """``(sin x, cos x)`` of a float64 ``x``, of a column shifted by a scalar from the column's."""
+        entry = trigonometry.get(id(x))
+        if entry is None or entry[0] is not x:
+            shift = shifted.get(id(x))
+            if shift is not None and shift[0] is x:  # sin(a + s) = sin a cos s + cos a sin s
+                (sin_a, cos_a), (sin_s, cos_s) = trig(shift[1]), sincos(jnp, shift[2])
+                pair = sin_a * cos_s + cos_a * sin_s, cos_a * cos_s - sin_a * sin_s
+            else:
+                pair = tuple(_stored(jnp, v) for v in sincos(jnp, x))
+            entry = trigonometry[id(x)] = x, pair
+        return entry[1]
+
+    def note(primitive, params, values, out):
+        """``out`` of ``primitive`` on ``values`` noted as uniform or shifted where it is."""
+        if ndim(out) != 1 or out.shape[0] < 2:
+            return
+        name = primitive.name
+        if name == "broadcast_in_dim" and ndim(values[0]) == 0:
+            uniform[id(out)] = out, values[0]
+            return
+        if name not in elementwise:
+            return
+        scalars = [scalar(v) for v in values]
+        if all(s is not None for s in scalars):
+            if any(ndim(v) == 1 for v in values):
+                uniform[id(out)] = out, apply(primitive, params, scalars)[0]
+            return
+        if name in ("add", "sub") and out.dtype == jnp.float64 and ndim(values[0]) == 1 \
+                and scalars[0] is None and scalars[1] is not None:
+            shifted[id(out)] = out, values[0], scalars[1] if name == "add" else -scalars[1]
 
     def apply(primitive, params, values):
         if primitive.name in ("sin", "cos") and values[0].dtype == jnp.float64:
-            x = values[0]
-            entry = trigonometry.get(id(x))
-            if entry is None or entry[0] is not x:
-                entry = trigonometry[id(x)] = x, tuple(_stored(jnp, v) for v in sincos(jnp, x))
-            return [entry[1][primitive.name == "cos"]]
+            return [trig(values[0])[primitive.name == "cos"]]
         outs = primitive.bind(*values, **params)
         if primitive.name in ("sin", "cos"):  # float32's: XLA's polynomial, copied like fdlibm's
             return [_stored(jnp, outs)]
+        if not primitive.multiple_results:
+            note(primitive, params, values, outs)
         return outs if primitive.multiple_results else [outs]
 
     def lazily(primitive, params, values):
@@ -359,6 +402,8 @@ def _vectorised(jax, function):
             outs = evaluate(closed.jaxpr, closed.consts, *jax.tree_util.tree_leaves(args))
         finally:
             trigonometry.clear()
+            uniform.clear()
+            shifted.clear()
         return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(shape), outs)
 
     return vectorised
