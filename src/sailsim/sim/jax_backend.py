@@ -23,9 +23,8 @@ kept as those columns (XLA would fuse the models' last operations into one loop 
 which it does not vectorise), each sine and cosine (float32's too) computed once and stored (XLA would
 copy its polynomial into every loop that reads it), that of a column plus a scalar from the column's.  On
 a CPU a step then takes a half to a third of the time (``benchmarks/jax_batched.py``); the numbers move by
-the sin's and cos's rounding only.  (``atan2`` stays
-XLA's: its own polynomial, vectorised; fdlibm's in its place made the continuous Fig. 4 batch a quarter
-slower.)
+the sin's and cos's rounding only.  (``atan2`` stays XLA's: its own polynomial, vectorised; fdlibm's in
+its place made the continuous Fig. 4 batch a quarter slower.)
 
 Two options of this engine only (:func:`simulate_batch_jax`): ``dtype = "float32"``, and the boats split
 across the default backend's devices when it has several.  JAX sees a CPU as one device unless told more
