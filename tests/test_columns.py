@@ -135,3 +135,51 @@ def test_a_trace_too_long_to_write_out_is_refused():
     with pytest.raises(TraceError, match="more than 20000 operations"):
         columns.columns_code(long, ["a0"], 0, x)
     assert columns.columns_code(lambda x: x * 1.5, ["a0"], 0, x)[1]([np.ones(2)], (), 2, ())[0] == 1.5
+
+
+def test_the_code_writes_into_arrays_of_its_own_only():
+    """A value computed into the memory of an operand that nothing reads after it, or into its output's row:
+    the inputs and the values kept for the calls to come (those of the slow input) stay as they are, each
+    call's output is an array of its own, and the numbers are NumPy's."""
+    from sailsim.sim.straight import NAMESPACE as xp
+    from sailsim.sim.straight import _inputs
+
+    names: list = []
+    slow, fast = _inputs((1,), "f", names), _inputs((1, 2), "f", names)
+
+    def function(h, x):
+        kept = xp.sin(h) * 2.0  # reads the slow input only: computed once, kept
+        q = kept * x[:, 0]  # the kept value first: the first operand that could be written over
+        u = q + x[:, 1]  # into its output's row
+        v = (u - x[:, 0]) * u + 1.0  # the product into the difference, the sum into its row
+        return xp.stack([u, v, x[:, 1]], axis=1)
+
+    prelude, body = columns.columns_code(function, names, 1, slow, fast, arrays=set(names))
+    assert {"_add", "_multiply"} <= set(body.__code__.co_names)  # the ufuncs, into arrays
+    rng = np.random.default_rng(3)
+    inputs = [rng.normal(size=5) for _ in names]
+    before = [a.copy() for a in inputs]
+    hoisted = prelude(inputs)
+    kept = [a.copy() for a in hoisted]
+    first = body(inputs, hoisted, 5, ())
+    second = body([a + 1.0 for a in inputs], hoisted, 5, ())
+    u = np.sin(inputs[0]) * 2.0 * inputs[1] + inputs[2]
+    np.testing.assert_array_equal(first, np.stack([u, (u - inputs[1]) * u + 1.0, inputs[2]], axis=1))
+    assert not np.shares_memory(first, second)
+    for now, then in zip([*inputs, *hoisted], [*before, *kept]):
+        np.testing.assert_array_equal(now, then)
+
+
+def test_the_sines_of_a_sample_serve_the_derivative_where_the_state_holds_the_same_bits():
+    """The kept sine of a column comes back for the same bits only: not after the state changed in place,
+    not for -0.0 where it was 0.0 (sin(-0.0) is -0.0)."""
+    shared = columns._Shared()
+    y = np.asfortranarray(np.zeros((4, 3)))
+    kept = shared.keep(np.sin, y[:, 2])
+    assert shared.recall(np.sin, y[:, 2]) is kept
+    y[0, 2] = -0.0
+    assert shared.recall(np.sin, y[:, 2]) is not kept
+    assert np.signbit(shared.recall(np.sin, y[:, 2])[0])
+    y[0, 2] = 1.0
+    np.testing.assert_array_equal(shared.recall(np.sin, y[:, 2]), np.sin(y[:, 2]))
+    assert shared.recall(np.sin, y.copy(order="F")[:, 2]) is not kept  # another state array

@@ -302,6 +302,9 @@ def _value(hint: Any, meta: dict, value: Any, file: str, path: str) -> Any:
 
 #: ``typing.get_type_hints`` once per dataclass (it evaluates the string annotations: most of a read's time).
 _type_hints = functools.cache(typing.get_type_hints)
+#: A dataclass's fields and their names, once per class (a sweep reads thousands of tables).
+_fields = functools.cache(dataclasses.fields)
+_field_names = functools.cache(lambda cls: tuple(f.name for f in dataclasses.fields(cls)))
 
 
 def from_table(
@@ -315,14 +318,14 @@ def from_table(
     keys, absent required fields and bad values raise :class:`InputError`.
     """
     table = _table(table, file, prefix)
-    fields = dataclasses.fields(cls)
-    _check_keys(table, (f.name for f in fields), file, prefix)
+    fields = _fields(cls)
+    _check_keys(table, _field_names(cls), file, prefix)
     hints = _type_hints(cls)
     values = dict(given or {})
     for f in fields:
-        path = _join(prefix, f.name)
         if f.name in values:
             continue
+        path = _join(prefix, f.name)
         if f.name in table:
             values[f.name] = _value(hints[f.name], f.metadata, table[f.name], file, path)
         elif f.metadata.get("required"):

@@ -275,6 +275,8 @@ class _Engine(Loop):
         not finite (NaN: none yet); such a boat's state goes non-finite at the next step and it fails."""
         xp = namespace(y)
         command = self.command(t, y, hold)
+        if xp is np and np.isfinite(command.delta_s).all() and np.isfinite(command.delta_r).all():
+            return bad_time  # NumPy, every angle finite: nothing to set
         bad = xp.stack([~xp.isfinite(command.delta_s), ~xp.isfinite(command.delta_r)], axis=1)
         return xp.where(bad & xp.isnan(bad_time), t, bad_time)
 
@@ -365,7 +367,7 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                      mean_window=mean_window, mean_columns=mean_columns)
     count, n_steps = engine.count, engine.n_steps
     engine.use_columns()
-    sampler = getattr(engine, "columns", engine)
+    code = getattr(engine, "columns", engine)  # its samples and summands through the columns code
     keep_freed_memory()
     failed, t_failed = np.zeros(count, dtype=bool), np.full(count, math.nan)
     with np.errstate(all="ignore"):
@@ -380,12 +382,12 @@ def simulate_batch(model, boat: Boat, state0, *, t_final: float, dt: float = 0.0
                 if engine.every_sensor and step % engine.every_sensor == 0:
                     hold = engine.measure(t, y, hold, step // engine.every_sensor)
                 if engine.every and step % engine.every == 0:
-                    y, hold = sampler.sample(t, y, hold)
+                    y, hold = code.sample(t, y, hold)
                     bad_time = engine.flag_commands(bad_time, t, y, hold)
             if record_every and step % record_every == 0:
                 rows.append(engine.row(t, y, hold))
             if step > n_steps - engine.n_mean:
-                sums = [total + value for total, value in zip(sums, engine.summands(t, y, hold))]
+                sums = [total + value for total, value in zip(sums, code.summands(t, y, hold))]
         final = engine.row(t_final, y, hold)
     return engine.result(stack_rows(rows, final), final[:2], final[2], sums, failed, t_failed, bad_time)
 

@@ -1,5 +1,5 @@
-"""Straight-line code of N boats' derivative and samples: the trace of :mod:`sailsim.sim.straight` written
-out as NumPy operations on the boats' ``(N,)`` columns.
+"""Straight-line code of N boats' derivative, samples and summands: the trace of :mod:`sailsim.sim.straight`
+written out as NumPy operations on the boats' ``(N,)`` columns.
 
 For a batch of a few thousand boats, the generic kernels' Python (the :class:`sailsim.physics.frames.Vector`
 algebra, the namespace and memo look-ups, the tests of structural zeros) costs about as much as their
@@ -10,7 +10,10 @@ and current, and every per-boat number of the boat, the environment and the actu
 first axis is the batch's) are its inputs, every shared number a constant.  Each recorded operation is
 then written as the same NumPy operation on the N boats' columns (``np.where`` for a choice, NumPy's own
 functions), so the code computes what the generic code computes, operation by operation, with the
-operations that feed no output left out.
+operations that feed no output left out; an operation of a ufunc writes its value into the memory of an
+operand that nothing reads after it, or into its output's row (``out=``: the same numbers, fewer arrays
+made), and the sines and cosines of the state that a sample computes serve the derivative and the
+summands at the same state.
 
 The first evaluation is checked against the generic code, number for number: where they differ (an array
 taken for a per-boat one that is not, such as a shared ``(3,)`` triple in a batch of three boats) or where
@@ -20,6 +23,7 @@ its hold (state, measurement) is then an input of the derivative too.
 
 from __future__ import annotations
 
+import ast
 import copy
 import dataclasses
 import math
@@ -52,19 +56,24 @@ def _cast(value, dtype):
     return np.asarray(value).astype(dtype)
 
 
-def _gather(count: int, shape: tuple, dtype, cells) -> np.ndarray:
-    """The ``(count, *shape)`` array of ``cells`` (each ``(count,)`` or a number, in C order of ``shape``),
-    each column contiguous, as :func:`sailsim.physics.frames.stack` lays out the models' rates; one
-    ``(count,)`` cell that the code computed (an array of its own, not an input's view) as it is."""
-    if not shape:
-        cell = cells[0]
-        if (type(cell) is np.ndarray and cell.shape == (count,) and cell.dtype == dtype
-                and cell.flags.owndata):
-            return cell
-    out = np.empty((len(cells), count), dtype=dtype)
-    for row, cell in zip(out, cells):
-        row[...] = cell
-    return out.T.reshape((count, *shape))
+def _column(count: int, dtype, cell) -> np.ndarray:
+    """The ``(count,)`` array of ``cell`` (``(count,)`` or a number): one that the code computed (an array of
+    its own, not an input's view) as it is."""
+    if type(cell) is np.ndarray and cell.shape == (count,) and cell.dtype == dtype and cell.flags.owndata:
+        return cell
+    out = np.empty(count, dtype=dtype)
+    out[...] = cell
+    return out
+
+
+def _place(out: np.ndarray, shape: tuple, fills) -> np.ndarray:
+    """``out`` ``(k, count)``, one row per cell of an output in C order of ``shape``, with the rows that the
+    code did not compute in place written (``fills``: ``(row, cell)``, a cell ``(count,)`` or a number),
+    as the ``(count, *shape)`` array, each column contiguous, as :func:`sailsim.physics.frames.stack`
+    lays out the models' rates."""
+    for row, cell in fills:
+        out[row] = cell
+    return out.T.reshape((out.shape[1], *shape))
 
 
 def _scalar(value, dtype) -> np.ndarray:
@@ -85,9 +94,41 @@ _GLOBALS = {
     "_better": lambda a, b: (a > b) | ((a != a) & (b == b)),
     "_bisect_left": lambda table, v: np.searchsorted(table, v, side="left"),
     "_bisect_right": lambda table, v: np.searchsorted(table, v, side="right"),
-    "_cast": _cast, "_gather": _gather, "_scalar": _scalar, "_float": np.float64, "_bool": np.bool_,
-    "_int": np.int64, "_copy": copy.copy,
+    "_cast": _cast, "_column": _column, "_place": _place, "_empty": np.empty, "_scalar": _scalar,
+    "_float": np.float64, "_bool": np.bool_, "_int": np.int64, "_copy": copy.copy, "_add": np.add,
+    "_subtract": np.subtract, "_multiply": np.multiply, "_divide": np.true_divide, "_negative": np.negative,
+    "_absolute": np.absolute,
 }
+
+#: The ufuncs (names in :data:`_GLOBALS`) that the generated code's operators and functions call: a value
+#: computed by one of them can be written into the memory of an operand that is not read again.
+_UFUNCS = {ast.Add: "_add", ast.Sub: "_subtract", ast.Mult: "_multiply", ast.Div: "_divide",
+           ast.USub: "_negative", "abs": "_absolute",
+           **{name: name for name in ("_pow", "_atan2", "_hypot", "_copysign", "_sqrt", "_sin", "_cos",
+                                      "_tan", "_asin", "_acos", "_atan", "_exp", "_log", "_tanh",
+                                      "_maximum", "_minimum")}}
+
+
+def _ufunc_call(expression: str) -> tuple | None:
+    """``(ufunc, operands)`` of an expression of the generated code that one of :data:`_UFUNCS` computes
+    (its operands' sources), else None."""
+    node = ast.parse(expression, mode="eval").body
+    if isinstance(node, ast.BinOp):
+        ufunc, operands = _UFUNCS.get(type(node.op)), [node.left, node.right]
+    elif isinstance(node, ast.UnaryOp):
+        ufunc, operands = _UFUNCS.get(type(node.op)), [node.operand]
+    elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
+        ufunc, operands = _UFUNCS.get(node.func.id), node.args
+    else:
+        return None
+    return None if ufunc is None else (ufunc, [ast.unparse(o) for o in operands])
+
+
+def _into(call: tuple, out: str) -> str:
+    """The source of ``call`` (:func:`_ufunc_call`) writing its value into the array ``out``."""
+    ufunc, operands = call
+    out = f"out={out}" if ufunc in ("_maximum", "_minimum") else out  # NumPy: these by keyword only
+    return f"{ufunc}({', '.join(operands)}, {out})"
 
 
 def _letter(array: np.ndarray) -> str:
@@ -162,7 +203,7 @@ def _flat(tree, count: int, columns: list, key: list) -> None:
     if kind is np.ndarray:
         shape = tree.shape
         if shape and shape[0] == count:
-            key.append(("column", shape[1:], tree.dtype.kind))
+            key.append(("column", shape[1:], tree.dtype))
             if len(shape) == 1:
                 columns.append(tree[:])
             elif len(shape) == 2:
@@ -170,11 +211,11 @@ def _flat(tree, count: int, columns: list, key: list) -> None:
             else:
                 columns.extend(tree[(slice(None), *index)] for index in np.ndindex(shape[1:]))
         else:
-            key.append(("cells", shape, tree.dtype.kind))
+            key.append(("cells", shape, tree.dtype))
             columns.extend(tree[index] for index in np.ndindex(shape))
     elif kind is float or kind is int or kind is bool or isinstance(tree, np.generic):
         value = np.asarray(tree)
-        key.append(("cells", (), value.dtype.kind))
+        key.append(("cells", (), value.dtype))
         columns.append(value[()])
     elif kind is tuple or kind is list or isinstance(tree, tuple):
         key.append((kind, len(tree)))
@@ -190,12 +231,14 @@ def _flat(tree, count: int, columns: list, key: list) -> None:
         raise TraceError(f"a leaf of type {kind.__name__}")
 
 
-def _columns_code(given: dict):
+def _columns_code(given: dict, direct: set, rows: dict, buffers: list):
     """The writer of an output's arrays for the N boats (:func:`sailsim.sim.straight._result`'s ``leaf``):
     an array given as an argument as the argument itself (``_given[i]``, ``given`` mapping the symbolic
     arguments' ids to their positions); another array of one boat (traced, or a constant one whose first
-    axis is the boat's) as the ``(N, ...)`` array of its cells' columns (a 0-d one as a 0-d array); None
-    for another part."""
+    axis is the boat's) as the ``(N, ...)`` array of its cells' columns, the rows of a buffer (``_o`` and
+    its number, its shape appended to ``buffers``) into which the operations of the values of ``direct``
+    write (each once: ``rows`` gets its buffer and row), a 0-d one as a 0-d array; None for another
+    part."""
 
     def code(tree) -> str | None:
         if id(tree) in given:
@@ -212,8 +255,18 @@ def _columns_code(given: dict):
             return f"_scalar({_code(cells.item())}, {dtype})"
         if cells.shape[0] != 1:
             raise TraceError("an output whose first axis is not the boats'")
-        flat = "".join(f"{_code(c)}, " for c in cells.flat)
-        return f"_gather(_count, {cells.shape[1:]!r}, {dtype}, ({flat}))"
+        if cells.ndim == 1:
+            return f"_column(_count, {dtype}, {_code(cells.item())})"
+        buffer = f"_o{len(buffers)}"
+        buffers.append((buffer, cells.size, dtype))
+        fills = []
+        for row, cell in enumerate(cells.flat):
+            name = _code(cell)
+            if dtype == "_float" and name in direct and name not in rows:
+                rows[name] = f"{buffer}[{row}]"
+            else:
+                fills.append(f"({row}, {name}), ")
+        return f"_place({buffer}, {cells.shape[1:]!r}, ({''.join(fills)}))"
 
     return code
 
@@ -224,46 +277,74 @@ _VALUES = re.compile(r"\b[av][0-9]+\b")
 _MAX_OPERATIONS = 20_000
 
 
-def _programs(names: list, slow: int, result: str) -> str:
+def _programs(names: list, slow: int, tree, constants: dict, given: dict, arrays: set, shared: bool) -> str:
     """The source of two functions of the recorded tape: ``prelude(inputs)``, the values that read only the
     first ``slow`` inputs (the loop's constants and the held command), and ``body(inputs, hoisted,
-    _count, _given)``, which returns ``result`` from those and the other inputs (``_given``: the
-    arguments); each value deleted after its last
-    use (its memory reused while it is in the cache), the operations that feed no output left out."""
+    _count, _given)``, which returns the output ``tree`` (:func:`_columns_code`; ``constants``: its
+    constants, ``given``: the ids of the arguments, ``_given``) from those and the other inputs.  Each
+    value is deleted after its last use (its memory reused while it is in the cache); a float array of
+    the N boats (one that reads an input of ``arrays``, the N boats' arrays, given where every float
+    input is a float64) is computed into the memory of its output's row, or of an operand of its own
+    that nothing reads after it, where a ufunc computes it (the same numbers, fewer arrays made); with
+    ``shared``, the sine and the cosine of such an input are ``_shared(ufunc, input)`` (:class:`_Shared`),
+    never written over; the operations that feed no output are left out."""
     tape = _straight._TAPE
+    kinds = {value.name: value.kind for value in _straight._SEEN.values()}
     fast = set(names[slow:])
+    columns = set(arrays)
     for name, _, reads in tape:
         if any(r in fast for r in reads):
             fast.add(name)
+        if any(r in columns for r in reads):
+            columns.add(name)
+    calls = {name: _ufunc_call(expression) for name, expression, _ in tape
+             if name in columns and kinds[name] == "f"}
+    trigonometry = {name: call for name, call in calls.items() if shared and call and name in fast
+                    and call[0] in ("_sin", "_cos") and call[1][0] in arrays}
+    rows: dict = {}
+    buffers: list = []
+    result = _straight._result(tree, constants, _columns_code(
+        given, {name for name, call in calls.items() if call and name in fast and name not in trigonometry},
+        rows, buffers))
+    outputs = set(_VALUES.findall(result)) | set(rows)
+    trigonometry = {name: call for name, call in trigonometry.items() if name not in outputs}
+    columns.difference_update(trigonometry)
 
     def lines(needed: set, wanted, keep: set) -> list:
         out = []
         for name, expression, reads in reversed(tape):
             if name in needed and wanted(name):
                 last = sorted({r for r in reads if r not in needed and r[0] == "v" and r not in keep})
+                free = [r for r in last if r in columns and kinds[r] == "f" and (r in fast) == (name in fast)]
+                if name in trigonometry:
+                    expression = f"_shared({trigonometry[name][0]}, {trigonometry[name][1][0]})"
+                elif calls.get(name) and (name in rows or free):  # the body's own values, not the hoisted
+                    expression = _into(calls[name], rows.get(name) or free[0])
                 if last:
                     out.append(f"    del {', '.join(last)}")
                 out.append(f"    {name} = {expression}")
                 needed.update(reads)
         return out[::-1]
 
-    needed = set(_VALUES.findall(result))
+    needed = outputs
     body = lines(needed, lambda name: name in fast, set())
     hoisted = sorted((n for n in needed if n[0] == "v" and n not in fast), key=lambda n: int(n[1:]))
     prelude = lines(set(hoisted), lambda name: True, set(hoisted))
     unpack = f"    {', '.join(names)}, = inputs\n" if names else ""
     take = f"    {', '.join(hoisted)}, = hoisted\n" if hoisted else ""
+    made = "".join(f"    {b} = _empty(({size}, _count), {dtype})\n" for b, size, dtype in buffers)
     return (f"def prelude(inputs):\n{unpack}" + "".join(line + "\n" for line in prelude)
             + f"    return ({''.join(h + ', ' for h in hoisted)})\n\n\n"
-            + f"def body(inputs, hoisted, _count, _given):\n{unpack}{take}"
+            + f"def body(inputs, hoisted, _count, _given):\n{unpack}{take}{made}"
             + "".join(line + "\n" for line in body)
             + f"    return {result}\n")
 
 
-def columns_code(function, names: list, slow: int, *symbolic):
+def columns_code(function, names: list, slow: int, *symbolic, arrays=frozenset(), shared=None):
     """``function`` traced at the symbolic arguments ``symbolic`` (their inputs ``names``, of which the first
     ``slow`` change seldom) and written for N boats: ``(prelude, body)`` of :func:`_programs`, ``inputs``
-    the columns and numbers of ``names`` in order."""
+    the columns and numbers of ``names`` in order (``arrays``: those that are arrays of the N boats, where
+    every float input is a float64; ``shared``: a method of a :class:`_Shared`, or None)."""
     constants: dict = {}
     with _straight._RECORDING:
         _straight._reset()
@@ -272,14 +353,14 @@ def columns_code(function, names: list, slow: int, *symbolic):
         try:
             with np.errstate(all="ignore"):  # NumPy's warnings on the constants
                 given = {id(a): i for i, a in enumerate(symbolic) if type(a) is SymArray}
-                source = _programs(names, slow, _straight._result(function(*symbolic), constants,
-                                                                  _columns_code(given)))
+                source = _programs(names, slow, function(*symbolic), constants, given, arrays,
+                                   shared is not None)
             constants.update((name, np.asarray(table)) for name, table in _straight._TABLES.items())
         finally:
             _straight._reset()
             _straight._FORMS.clear()
             _straight._LIMIT[0] = _straight.MOST_OPERATIONS
-    namespace = {**_GLOBALS, **constants}
+    namespace = {**_GLOBALS, **constants, "_shared": shared}
     exec(compile(source, "<sailsim straight-line columns>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace["prelude"], namespace["body"]
 
@@ -300,11 +381,12 @@ class _Columns:
     """``method(loop, *arguments)`` of the N-boat loop ``loop`` through straight-line NumPy code (module
     docstring): ``parts``, the names of the loop's attributes whose per-boat arrays are inputs (the rest of
     them constants); the first ``held`` arguments change seldom (the values that read only them and the
-    loop's constants are computed once per object).  Calling it gives the method's value, or None where the
-    generic code must run."""
+    loop's constants are computed once per object; ``shared``: :func:`columns_code`'s).  Calling it gives the
+    method's value, or None where the generic code must run."""
 
-    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int):
+    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int, shared=None):
         self.loop, self.count, self.method, self.parts, self.held = loop, count, method, parts, held
+        self.shared = shared  # a method of a _Shared: the sines and cosines of the inputs
         self.functions: dict = {}  # structure of a call's arguments -> its code (False: the generic one)
         self.last = (None, None, ())  # the last held arguments, the code and the values it hoisted
         self.constant_flows = not (callable(loop.wind) or callable(loop.current))
@@ -323,9 +405,13 @@ class _Columns:
             setattr(traced, part, _batched(getattr(loop, part), count, names, fixed, False, seen))
         own = [None if given is not None else _batched(flow_at(velocity, 0.0), count, names, fixed, False)
                for given, velocity in zip(flows, (loop.wind, loop.current))]
-        symbolic = list(_batched(tuple(arguments[:self.held]), count, names, [], True))
+        given: list = []
+        symbolic = list(_batched(tuple(arguments[:self.held]), count, names, given, True))
         slow = len(names)
-        symbolic += _batched(tuple(arguments[self.held:]), count, names, [], True)
+        symbolic += _batched(tuple(arguments[self.held:]), count, names, given, True)
+        cells = fixed + given  # NumPy's arrays and numbers
+        arrays = ({name for name, c in zip(names, cells) if type(c) is np.ndarray and c.shape == (count,)}
+                  if all(c.dtype == np.float64 for c in cells if c.dtype.kind == "f") else set())
 
         def call(*arguments):
             traced.wind, traced.current = (
@@ -333,7 +419,7 @@ class _Columns:
                 for given, mine in zip(arguments[-2:], own))
             return self.method(traced, *arguments[:-2])
 
-        return (*columns_code(call, names, slow, *symbolic), fixed)
+        return (*columns_code(call, names, slow, *symbolic, arrays=arrays, shared=self.shared), fixed)
 
     def _run(self, entry, arguments, columns):
         prelude, body, fixed = entry
@@ -377,6 +463,28 @@ class _Columns:
             return None
 
 
+class _Shared:
+    """The sines and cosines of input arrays of the N boats that the code of a loop's samples computed
+    last (:meth:`keep`), for the code of its derivative and summands (:meth:`recall`): each value where
+    the argument holds the same bits (against a copy: the same numbers), else computed."""
+
+    def __init__(self):
+        self.kept: dict = {}  # ufunc -> (the argument's base array, a copy of the argument, the value)
+
+    def keep(self, ufunc, x: np.ndarray) -> np.ndarray:
+        value = ufunc(x)
+        if x.dtype == np.float64:
+            self.kept[ufunc] = (x.base, x.copy(), value)
+        return value
+
+    def recall(self, ufunc, x: np.ndarray) -> np.ndarray:
+        kept = self.kept.get(ufunc)
+        if (kept is not None and kept[0] is x.base and kept[1].shape == x.shape and x.dtype == np.float64
+                and (kept[1].view(np.int64) == x.view(np.int64)).all()):
+            return kept[2]
+        return ufunc(x)
+
+
 def _writeable(tree) -> bool:
     """Whether ``tree`` holds an array that may change in place (its hoisted values then computed again)."""
     if isinstance(tree, tuple):
@@ -385,21 +493,27 @@ def _writeable(tree) -> bool:
 
 
 class ColumnsLoop:
-    """The derivative and the samples of the N-boat :class:`sailsim.sim.core.Loop` ``loop`` (N >= 2) through
-    straight-line NumPy code (module docstring), the loop's own methods where that cannot run: the same
-    numbers.  What reads only the held command (a sampled controller's) or the hold (a continuous one's,
-    whose flow the derivative reads at every stage) and the loop's constants is computed once per hold."""
+    """The derivative, the samples and the summands of the means of the N-boat loop ``loop`` (a
+    :class:`sailsim.sim.batch._Engine`, N >= 2) through straight-line NumPy code (module docstring), the
+    loop's own methods where that cannot run: the same numbers.  What reads only the held command (a
+    sampled controller's) or the hold (a continuous one's, whose flow the derivative reads at every stage)
+    and the loop's constants is computed once per hold; the sines and cosines of the state that a sample
+    computes, again by the derivative and the summands at the same state (the first stage of the step
+    from the sample's time, the step end of the sample)."""
 
     def __init__(self, loop, count: int):
         self.loop = loop
         plant = ("boat", "environment", "actuators")
         every = (*plant, "controller", "sensors")
+        shared = _Shared()
         if loop.continuous:
-            self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold), every, 1)
+            self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold), every, 1,
+                                   shared.recall)
         else:
             self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
-                t, y, Hold(None, None, command))[0], plant, 1)
-        self._sample = _Columns(loop, count, type(loop).sample, every, 0)
+                t, y, Hold(None, None, command))[0], plant, 1, shared.recall)
+        self._sample = _Columns(loop, count, type(loop).sample, every, 0, shared.keep)
+        self._summands = _Columns(loop, count, type(loop).summands, every, 0, shared.recall)
 
     def derivative(self, t, y, hold):
         """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative` (a continuous
@@ -415,6 +529,12 @@ class ColumnsLoop:
         if loop.check and not (np.isfinite(command.delta_s).all() and np.isfinite(command.delta_r).all()):
             check_command(command, loop.controller, t)
         return y_dot
+
+    def summands(self, t, y, hold):
+        """The values of the loop's ``mean_columns`` at a step end ``t`` (s), as
+        :meth:`sailsim.sim.batch._Engine.summands`."""
+        out = self._summands(t, t, y, hold)
+        return self.loop.summands(t, y, hold) if out is None else out
 
     def sample(self, t, y, hold):
         """``(y, hold)`` after the controller's sample at ``t`` (s), as

@@ -75,12 +75,25 @@ def batched_wind(winds, t_final: float):
 def batched_current(currents):
     """One current for N ``[current]`` models: the inertial array ``(N, 3)`` when all are constant, else a
     :class:`SinusoidalCurrent` with ``(N, 3)`` velocities and amplitudes, ``(N,)`` pulsations and phases."""
-    models = [current_model(c) for c in currents]
+    models = _each_once(current_model, currents)
     velocity = np.stack([m.velocity for m in models])
     if all(c.model == "constant" for c in currents):
         return velocity
     return SinusoidalCurrent(velocity, np.stack([m.amplitude for m in models]),
                              np.array([m.omega for m in models]), np.array([m.phase for m in models]))
+
+
+def _each_once(function, *arguments) -> list:
+    """``[function(*items) for items in zip(*arguments)]`` with ``function`` (pure) called once for each
+    tuple of the same objects (the scenarios of a sweep share what it does not sweep)."""
+    done: dict = {}
+    out = []
+    for items in zip(*arguments):
+        key = tuple(map(id, items))  # the objects held by ``arguments``: their ids stay theirs
+        if key not in done:
+            done[key] = function(*items)
+        out.append(done[key])
+    return out
 
 
 def batch_key(scenario) -> tuple:
@@ -116,20 +129,21 @@ def simulate_scenarios(scenarios, *, dt: float = 0.05, backend: str = "numpy", m
     scenarios = ([as_scenario(s, f"scenario {i}") for i, s in enumerate(scenarios)] if check
                  else list(scenarios))
     first = scenarios[0]
+    key = batch_key(first)
     for scenario in scenarios:
         reason = unbatchable(scenario, dt)
         if reason:
             raise ValueError(f"the batched engine cannot run a scenario with {reason}")
-        if batch_key(scenario) != batch_key(first):
-            raise ValueError(f"scenarios of different batch keys {batch_key(first)} and "
-                             f"{batch_key(scenario)}")
+        if batch_key(scenario) != key:
+            raise ValueError(f"scenarios of different batch keys {key} and {batch_key(scenario)}")
     if backend not in BACKENDS:
         raise ValueError(f"backend {backend!r}: expected one of {', '.join(BACKENDS)}")
     model = get_model(first.model)
     # servo angles start from [initial], centred where not given (as in sim.simulate)
     names = model.state_names + (("delta_s", "delta_r") if first.actuators.kind == "servo" else ())
     state0 = np.array([[s.initial.get(name, 0.0) for name in names] for s in scenarios])
-    boat = stack_boats([complete_six_dof(s.boat, s.environment) for s in scenarios])
+    boat = stack_boats(_each_once(complete_six_dof, [s.boat for s in scenarios],
+                                  [s.environment for s in scenarios]))
     environment, actuators, control, mission, sensors = (
         stack_dataclasses([getattr(s, name) for s in scenarios]) if getattr(first, name) is not None else None
         for name in ("environment", "actuators", "control", "mission", "sensors"))
