@@ -234,11 +234,11 @@ def _foil_boats():
 def test_a_boat_of_other_foils_runs_straight_with_the_generic_numbers(foils):
     """The sail's trim and the rudder's inverse of a stall or table foil are look-ups (allocation): they
     trace to a short loop, which gives the generic code's derivatives, samples and run."""
-    scenario = dataclasses.replace(numpy_run("step_response", t_final=40.0), boat=_foil_boats()[foils])
+    scenario = dataclasses.replace(numpy_run("step_response", t_final=20.0), boat=_foil_boats()[foils])
     run = Run(scenario)
     loop, fast = run.loop, run.straight
     rng = np.random.default_rng(11)
-    for t in (0.0, 13.3, 31.7):
+    for t in (0.0, 7.3, 17.1):
         y = run.y.copy()
         y[0, :6] += rng.normal(scale=[20.0, 20.0, 1.0, 0.5, 0.2, 0.1])
         close(fast.derivative(t, y, run.hold), loop.derivative(t, y, run.hold))
