@@ -413,9 +413,10 @@ DTYPES = ("float64", "float32")
 
 
 #: The fewest boat-steps (boats times steps) of a run on a CPU that :func:`simulate_batch_jax` compiles
-#: through :func:`_vectorised` by default.  On 2 cores its program of the Fig. 4 closed loop saved 0.4 us
-#: (sampled controller) to 0.5 us (continuous) a boat-step at N = 10,000, about 2 s at this size, and took
-#: 2 to 8 s longer to compile (load 1 to 4), which JAX's persistent cache pays once per machine.
+#: through :func:`_vectorised` by default.  On 2 cores its program of the Fig. 4 closed loop saves 0.7 us
+#: (sampled controller) to 0.9 us (continuous) a boat-step at N = 10,000 (``benchmarks/speed.py``, load
+#: 1.6 to 1.9: 0.11 and 0.20 us against 0.79 and 1.08 us), about 3 s at this size, and takes 1 to 3 s longer
+#: to compile, which JAX's persistent cache pays once per machine.
 VECTORISE_FROM = 2**22
 
 
