@@ -35,6 +35,16 @@ def short_reach(folder: Path, t_final: float = 10.0, name: str = "reach.toml", e
     return path
 
 
+def wait_for_the_run(process: subprocess.Popen, out: Path, margin: float = 0.5) -> None:
+    """Until ``sailsim simulate`` in ``process`` has made its output directory ``out`` (its scenario read,
+    the integration next), then ``margin`` seconds more: the signal sent then finds the run running."""
+    deadline = time.monotonic() + 120
+    while not out.is_dir() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert out.is_dir(), "the run never started"
+    time.sleep(margin)
+
+
 def rows_of(path: Path) -> list[list[str]]:
     with path.open() as handle:
         return list(csv.reader(handle))[1:]
@@ -62,7 +72,7 @@ def test_an_interrupted_run_writes_the_rows_computed_before(tmp_path, monkeypatc
     assert (tmp_path / "out" / "scenario.toml").is_file()
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.0, 2.5])
+@pytest.mark.parametrize("delay", [0.3, 1.0, "running"])
 def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
     """SIGINT while sailsim imports NumPy and SciPy, reads its file, runs: one line and exit 130, never a
     traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of sailsim runs,
@@ -71,7 +81,10 @@ def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
     process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
                                 str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
-    time.sleep(delay)
+    if delay == "running":
+        wait_for_the_run(process, tmp_path / "out")
+    else:
+        time.sleep(delay)
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=120)
     assert process.returncode == 130 and err.count("\n") == 1 and "interrupted" in err, err
@@ -82,7 +95,7 @@ def test_a_sigterm_keeps_the_rows_too(tmp_path):
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
                                 str(out)], stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+    wait_for_the_run(process, out)
     process.terminate()
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130 and err.count("\n") == 1, err
