@@ -8,13 +8,20 @@ import sys
 
 import pytest
 
+from sailsim.sim import heap
+
 # a working set like a batched step's: eight (N, 6) arrays of N = 10,000 boats made and freed, 50 times;
-# prints the page faults per round and whether keep_freed_memory took
+# prints the page faults per round and whether keep_freed_memory took; the module (argv[1]) is loaded alone,
+# without the imports of the sailsim package, which it does not need
 PROGRAM = """
+import importlib.util
 import resource
+import sys
 import numpy as np
-from sailsim.sim.heap import keep_freed_memory
-kept = keep_freed_memory()
+spec = importlib.util.spec_from_file_location("heap", sys.argv[1])
+heap = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(heap)
+kept = heap.keep_freed_memory()
 def faults():
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 def round_():
@@ -29,7 +36,7 @@ print(kept, (faults() - start) / 50)
 
 
 def _faults(**environment):
-    out = subprocess.run([sys.executable, "-c", PROGRAM], env={**os.environ, **environment}, check=True,
+    out = subprocess.run([sys.executable, "-c", PROGRAM, heap.__file__], env={**os.environ, **environment}, check=True,
                          capture_output=True, text=True).stdout.split()
     return out[0] == "True", float(out[1])
 
