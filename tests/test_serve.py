@@ -384,7 +384,7 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
             "--commands",
             f"udp://{LOOPBACK}:0",
             "--speed",
-            "10",
+            "20",
             "--stale",
             "2",
             "--out",
