@@ -91,5 +91,5 @@ def test_the_wind_arrow_says_when_the_wind_changes():
     steady = simulate(step_scenario(times=(0.0,), headings=(1.5,), t_final=5.0))
     assert _wind_label(steady) == "true wind 5.0 m/s (arrow: where it blows)"
     gusty = load_scenario(EXAMPLES / "gusty_course.toml")
-    label = _wind_label(simulate(dataclasses.replace(gusty, t_final=60.0)))
+    label = _wind_label(simulate(dataclasses.replace(gusty, t_final=5.0)))  # gusts change it within 5 s
     assert label.startswith("true wind at t = 0: ") and "over the run" in label
