@@ -223,7 +223,7 @@ def test_baselines_beat_random_by_a_wide_margin():
     0.05): the built-in controllers score far above uniform random actions (the README's table has 100
     full episodes)."""
     fast = dict(dt=0.2, control_period=1.0)
-    cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=60.0),
+    cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=40.0),
              "Waypoint": dict(episode_length=150.0, min_distance=20.0, max_distance=40.0)}
     for task, options in cases.items():
         core = make_episodes(task, **fast, **options)
