@@ -64,11 +64,11 @@ def test_same_seed_same_episode():
 def test_vector_env_equals_single_envs(task, options):
     """Boat i of the vector env (reset with seed s) runs the episodes of a single env reset with s + i,
     through two autoresets; Gymnasium's next-step autoreset: reward 0, not done, the action ignored."""
-    count, steps = 3, 14
+    count, steps, fast = 3, 14, dict(episode_length=3.0, dt=0.1)  # the equality holds at any dt
     vector = gym.make_vec(f"sailsim/{task}-v0", num_envs=count, vectorization_mode="vector_entry_point",
-                          episode_length=3.0, **options)
+                          **fast, **options)
     assert isinstance(vector, SailVectorEnv)
-    singles = [SailEnv(task, episode_length=3.0, **options) for _ in range(count)]
+    singles = [SailEnv(task, **fast, **options) for _ in range(count)]
     observation, _ = vector.reset(seed=3)
     error = max(np.abs(observation[i] - env.reset(seed=3 + i)[0]).max() for i, env in enumerate(singles))
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, count, vector.single_action_space.shape[0]))

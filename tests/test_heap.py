@@ -36,8 +36,8 @@ print(kept, (faults() - start) / 50)
 
 
 def _faults(**environment):
-    out = subprocess.run([sys.executable, "-c", PROGRAM, heap.__file__], env={**os.environ, **environment}, check=True,
-                         capture_output=True, text=True).stdout.split()
+    out = subprocess.run([sys.executable, "-c", PROGRAM, heap.__file__], env={**os.environ, **environment},
+                         check=True, capture_output=True, text=True).stdout.split()
     return out[0] == "True", float(out[1])
 
 
