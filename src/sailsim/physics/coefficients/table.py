@@ -14,6 +14,7 @@ extremes are the table's, at its angles.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -95,6 +96,20 @@ def interpolate(alpha, x, columns):
     return _evaluate(alpha, xp.take(pieces, index, axis=0), len(columns))
 
 
+def _interpolate_in(xp):
+    """:func:`interpolate` for the namespace ``xp``: under JAX jitted, so that a trace that interpolates in
+    one table many times (the sail trim's search, at every sample of the controller) traces and lowers it
+    once per shape of its arguments, not at every call (the same operations: XLA inlines the call)."""
+    return _jitted_interpolate() if getattr(xp, "__name__", "") == "jax.numpy" else interpolate
+
+
+@functools.cache
+def _jitted_interpolate():
+    import jax
+
+    return jax.jit(interpolate)
+
+
 @by_identity(maxsize=32)
 def _shared(x: tuple, cd: tuple, cl: tuple):
     """One table given as tuples (a boat's own, in NumPy): its pieces, and a lookup of its intervals by
@@ -124,7 +139,9 @@ def coefficients(alpha, foil, direction=None):
         cd = a + t * (b + t * (c + t * d))
         a, b, c, d = (p[index] for p in pieces[6:10])
         return cd, a + t * (b + t * (c + t * d))
-    cd, cl = interpolate(alpha, foil.table_alpha, (foil.table_cd, foil.table_cl))
+    xp = namespace(alpha, foil.table_alpha)
+    tables = [xp.asarray(t, dtype=xp.float64) for t in tables]  # arrays: tuples would be a jit's scalars
+    cd, cl = _interpolate_in(xp)(alpha, tables[0], (tables[1], tables[2]))
     return cd, cl
 
 
