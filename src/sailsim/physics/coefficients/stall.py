@@ -26,6 +26,7 @@ below ``cl_max``, and stall and blend below 90 deg).
 
 from __future__ import annotations
 
+import functools
 import math
 
 from ..frames import namespace
@@ -57,19 +58,36 @@ def coefficients(alpha, foil, direction=None):
     """``(C_D, C_L)`` at ``alpha`` (rad, ``[-pi, pi]``): see the module docstring.  ``direction``:
     ``(cos alpha, sin alpha)`` when the caller has them (the force kernel does), else computed."""
     xp = namespace(alpha)
-    c0, cd_max, aspect = foil.c0, _value(foil, "cd_max"), foil.aspect_ratio
-    slope, stall = lift_slope(aspect), stall_angle(foil)
+    cos, sin = (xp.cos(alpha), xp.sin(alpha)) if direction is None else direction
+    numbers = (foil.c0, _value(foil, "cd_max"), foil.aspect_ratio, _value(foil, "oswald"), foil.cl_max)
+    kernel = _jitted_kernel() if getattr(xp, "__name__", "") == "jax.numpy" else _kernel
+    return kernel(alpha, cos, sin, *numbers)
+
+
+def _kernel(alpha, cos, sin, c0, cd_max, aspect, oswald, cl_max):
+    """:func:`coefficients` of the foil's numbers, given ``cos alpha`` and ``sin alpha``."""
+    xp = namespace(alpha)
+    slope = lift_slope(aspect)
+    stall = 7.0 * cl_max / (6.0 * slope)  # stall_angle
     # the attached branch matters up to the blend's end only: held there, it stays small beyond
     ratio = xp.clip(alpha * (1.0 / stall), -1.0 - BLEND, 1.0 + BLEND)
     square = ratio * ratio
     attached_cl = (slope * stall) * ratio * (1.0 - square * square * square * (1.0 / 7.0))
     t = xp.clip((xp.abs(ratio) - 1.0) * (1.0 / BLEND), 0.0, 1.0)
     w = t * t * t * (10.0 + t * (6.0 * t - 15.0))
-    cos, sin = (xp.cos(alpha), xp.sin(alpha)) if direction is None else direction
-    attached_cd = c0 + attached_cl * attached_cl * (1.0 / (math.pi * _value(foil, "oswald") * aspect))
+    attached_cd = c0 + attached_cl * attached_cl * (1.0 / (math.pi * oswald * aspect))
     cl = (1.0 - w) * attached_cl + w * (cd_max * sin * cos)
     cd = (1.0 - w) * attached_cd + w * (c0 + cd_max * sin * sin)
     return cd, cl
+
+
+@functools.cache
+def _jitted_kernel():
+    """:func:`_kernel` jitted, for JAX: a trace that evaluates the foil many times (the sail trim's search)
+    traces and lowers it once per shape of its arguments (the same operations: XLA inlines the call)."""
+    import jax
+
+    return jax.jit(_kernel)
 
 
 def lift_extremes(foil):
