@@ -51,7 +51,11 @@ def lift_slope(aspect_ratio):
 
 def stall_angle(foil):
     """``x_s = 7 cl_max / (6 a)`` (rad), where ``C_L,att`` peaks at ``cl_max``."""
-    return 7.0 * foil.cl_max / (6.0 * lift_slope(foil.aspect_ratio))
+    return _stall_angle(foil.cl_max, foil.aspect_ratio)
+
+
+def _stall_angle(cl_max, aspect_ratio):
+    return 7.0 * cl_max / (6.0 * lift_slope(aspect_ratio))
 
 
 def coefficients(alpha, foil, direction=None):
@@ -67,8 +71,7 @@ def coefficients(alpha, foil, direction=None):
 def _kernel(alpha, cos, sin, c0, cd_max, aspect, oswald, cl_max):
     """:func:`coefficients` of the foil's numbers, given ``cos alpha`` and ``sin alpha``."""
     xp = namespace(alpha)
-    slope = lift_slope(aspect)
-    stall = 7.0 * cl_max / (6.0 * slope)  # stall_angle
+    slope, stall = lift_slope(aspect), _stall_angle(cl_max, aspect)
     # the attached branch matters up to the blend's end only: held there, it stays small beyond
     ratio = xp.clip(alpha * (1.0 / stall), -1.0 - BLEND, 1.0 + BLEND)
     square = ratio * ratio
