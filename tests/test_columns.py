@@ -83,6 +83,18 @@ def test_a_batch_through_the_columns_code_is_the_generic_batch_number_for_number
     assert ran and all(ran)
 
 
+def test_a_boat_that_breaks_down_in_a_continuous_batch_fails_alone_as_on_the_generic_code(monkeypatch):
+    """One boat of three started at 1e200 m/s (its state overflows at the first step) under the continuous
+    controller: it fails at 0.1 s, the others run on, the numbers are the generic code's, and the columns
+    code ran every call."""
+    scenarios = cases("step_response", sampled=False)
+    scenarios[1] = dataclasses.replace(scenarios[1], initial={**scenarios[1].initial, "u": 1e200})
+    fast, generic, ran = runs(scenarios, monkeypatch)
+    same(fast, generic)
+    assert fast.success.tolist() == [True, False, True] and fast.t_failed[1] == pytest.approx(0.1)
+    assert ran and all(ran)
+
+
 def test_a_per_boat_array_that_is_not_one_leaves_the_call_to_the_generic_code():
     """A shared (3,) triple in a batch of three boats looks like per-boat numbers: the check of the first
     call against the generic code finds it, and the generic code runs the derivative."""
