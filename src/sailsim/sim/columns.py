@@ -26,6 +26,7 @@ from __future__ import annotations
 import ast
 import copy
 import dataclasses
+import functools
 import math
 import re
 
@@ -109,9 +110,24 @@ _UFUNCS = {ast.Add: "_add", ast.Sub: "_subtract", ast.Mult: "_multiply", ast.Div
                                       "_maximum", "_minimum")}}
 
 
+_VALUES = re.compile(r"\b[av][0-9]+\b")  # a recorded value or an input in the generated code
+_PLACE = re.compile(r"\b_p([0-9]+)\b")  # the same in a form of an expression (_ufunc_form)
+
+
 def _ufunc_call(expression: str) -> tuple | None:
     """``(ufunc, operands)`` of an expression of the generated code that one of :data:`_UFUNCS` computes
-    (its operands' sources), else None."""
+    (its operands' sources), else None: parsed once per form of the expression, its values' names aside."""
+    names = _VALUES.findall(expression)
+    position = iter(range(len(names)))
+    call = _ufunc_form(_VALUES.sub(lambda _: f"_p{next(position)}", expression))
+    if call is None:
+        return None
+    return call[0], [_PLACE.sub(lambda m: names[int(m.group(1))], o) for o in call[1]]
+
+
+@functools.lru_cache(maxsize=4096)
+def _ufunc_form(expression: str) -> tuple | None:
+    """:func:`_ufunc_call` of an expression whose values are named ``_p0``, ``_p1``, ..."""
     node = ast.parse(expression, mode="eval").body
     if isinstance(node, ast.BinOp):
         ufunc, operands = _UFUNCS.get(type(node.op)), [node.left, node.right]
@@ -121,7 +137,7 @@ def _ufunc_call(expression: str) -> tuple | None:
         ufunc, operands = _UFUNCS.get(node.func.id), node.args
     else:
         return None
-    return None if ufunc is None else (ufunc, [ast.unparse(o) for o in operands])
+    return None if ufunc is None else (ufunc, tuple(ast.unparse(o) for o in operands))
 
 
 def _into(call: tuple, out: str) -> str:
@@ -271,7 +287,6 @@ def _columns_code(given: dict, direct: set, rows: dict, buffers: list):
     return code
 
 
-_VALUES = re.compile(r"\b[av][0-9]+\b")
 #: The most operations of a trace: more (an array of the N boats read as a constant, so traced for each
 #: boat) and the generic code runs.
 _MAX_OPERATIONS = 20_000
