@@ -15,6 +15,7 @@ coordinates to inertial ones, ``x^I = R x^B`` (the paper's ``R = R^I_B``, sectio
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
@@ -38,6 +39,20 @@ def namespace(*arrays):
         if hasattr(a, "__array_namespace__") and not isinstance(a, np.generic):
             return a.__array_namespace__()
     return np
+
+
+def traced_once(function, xp):
+    """``function`` (pure, of arrays) for the namespace ``xp``: under JAX jitted, so that a trace that calls
+    it many times (a foil's coefficients in the sail trim's search) traces and lowers it once per shape of
+    its arguments (XLA inlines the call: the same operations); itself elsewhere."""
+    return _jitted(function) if getattr(xp, "__name__", "") == "jax.numpy" else function
+
+
+@functools.cache
+def _jitted(function):
+    import jax
+
+    return jax.jit(function)
 
 
 # Arithmetic on components that skips the structural zeros and ones (numbers, not arrays): written out

@@ -26,10 +26,9 @@ below ``cl_max``, and stall and blend below 90 deg).
 
 from __future__ import annotations
 
-import functools
 import math
 
-from ..frames import namespace
+from ..frames import namespace, traced_once
 
 REQUIRED = ("c0", "aspect_ratio", "cl_max")
 DEFAULTS = {"oswald": 0.9, "cd_max": 2.0}
@@ -55,6 +54,7 @@ def stall_angle(foil):
 
 
 def _stall_angle(cl_max, aspect_ratio):
+    """:func:`stall_angle` of the numbers ``cl_max`` and ``aspect_ratio`` (rad)."""
     return 7.0 * cl_max / (6.0 * lift_slope(aspect_ratio))
 
 
@@ -64,8 +64,7 @@ def coefficients(alpha, foil, direction=None):
     xp = namespace(alpha)
     cos, sin = (xp.cos(alpha), xp.sin(alpha)) if direction is None else direction
     numbers = (foil.c0, _value(foil, "cd_max"), foil.aspect_ratio, _value(foil, "oswald"), foil.cl_max)
-    kernel = _jitted_kernel() if getattr(xp, "__name__", "") == "jax.numpy" else _kernel
-    return kernel(alpha, cos, sin, *numbers)
+    return traced_once(_kernel, xp)(alpha, cos, sin, *numbers)
 
 
 def _kernel(alpha, cos, sin, c0, cd_max, aspect, oswald, cl_max):
@@ -82,15 +81,6 @@ def _kernel(alpha, cos, sin, c0, cd_max, aspect, oswald, cl_max):
     cl = (1.0 - w) * attached_cl + w * (cd_max * sin * cos)
     cd = (1.0 - w) * attached_cd + w * (c0 + cd_max * sin * sin)
     return cd, cl
-
-
-@functools.cache
-def _jitted_kernel():
-    """:func:`_kernel` jitted, for JAX: a trace that evaluates the foil many times (the sail trim's search)
-    traces and lowers it once per shape of its arguments (the same operations: XLA inlines the call)."""
-    import jax
-
-    return jax.jit(_kernel)
 
 
 def lift_extremes(foil):

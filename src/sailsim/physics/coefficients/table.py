@@ -14,12 +14,11 @@ extremes are the table's, at its angles.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 
-from ..frames import namespace
+from ..frames import namespace, traced_once
 from ..memo import by_identity
 
 REQUIRED = ("table_alpha", "table_cl", "table_cd")
@@ -96,20 +95,6 @@ def interpolate(alpha, x, columns):
     return _evaluate(alpha, xp.take(pieces, index, axis=0), len(columns))
 
 
-def _interpolate_in(xp):
-    """:func:`interpolate` for the namespace ``xp``: under JAX jitted, so that a trace that interpolates in
-    one table many times (the sail trim's search, at every sample of the controller) traces and lowers it
-    once per shape of its arguments, not at every call (the same operations: XLA inlines the call)."""
-    return _jitted_interpolate() if getattr(xp, "__name__", "") == "jax.numpy" else interpolate
-
-
-@functools.cache
-def _jitted_interpolate():
-    import jax
-
-    return jax.jit(interpolate)
-
-
 @by_identity(maxsize=32)
 def _shared(x: tuple, cd: tuple, cl: tuple):
     """One table given as tuples (a boat's own, in NumPy): its pieces, and a lookup of its intervals by
@@ -141,7 +126,7 @@ def coefficients(alpha, foil, direction=None):
         return cd, a + t * (b + t * (c + t * d))
     xp = namespace(alpha, foil.table_alpha)
     tables = [xp.asarray(t, dtype=xp.float64) for t in tables]  # arrays: tuples would be a jit's scalars
-    cd, cl = _interpolate_in(xp)(alpha, tables[0], (tables[1], tables[2]))
+    cd, cl = traced_once(interpolate, xp)(alpha, tables[0], (tables[1], tables[2]))
     return cd, cl
 
 
