@@ -23,10 +23,15 @@ FACTORS = (0.9, 1.0, 1.2)
 
 
 def _base():
-    """The Fig. 4 case on the 6-DOF model (every field in use), cut to 1 s after a step, optimal sail."""
+    """The Fig. 4 case on the 6-DOF model (every field in use), cut to 1 s after a step, optimal sail, the
+    controller sampled at 10 Hz: the sail rule and the rudder allocation read every foil field at each
+    sample, the derivative every field at each stage (continuous, a stall or table boat's per-boat sail
+    trim is searched at every stage: three times the time for the same code)."""
     scenario = load_scenario(EXAMPLES / "step_response.toml")
     assert scenario.control.mode == "heading" and scenario.control.sail == "optimal"
-    return dataclasses.replace(scenario, model="6dof", t_final=1.0, initial={**scenario.initial, "psi": 0.5})
+    control = dataclasses.replace(scenario.control, sampling=10.0)
+    return dataclasses.replace(scenario, model="6dof", t_final=1.0, initial={**scenario.initial, "psi": 0.5},
+                               control=control)
 
 
 def _numeric_fields(obj, prefix=""):
