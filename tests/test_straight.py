@@ -120,9 +120,15 @@ def test_the_derivative_rows_and_samples_of_every_example_are_the_generic_ones(n
     assert all(entry is not False for entry in fast._rates.cache.values())
 
 
+#: Seconds of each example run on both codes: past Fig. 4's step (at 50 s) and the courses' first tack
+#: (at 28.5 s, the turn done by 35 s); the generic code runs 20 to 30 simulated seconds a second.
+RUN_FOR = {"step_response": 60.0, "upwind_beat": 35.0, "gusty_course": 35.0, "triangle": 35.0,
+           "beam_reach": 60.0}
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_a_run_through_the_straight_line_code_is_the_generic_run(name):
-    scenario = numpy_run(name, t_final=min(load_scenario(EXAMPLES / f"{name}.toml").t_final, 60.0))
+    scenario = numpy_run(name, t_final=RUN_FOR[name])
     generic = Run(scenario)
     generic.straight = generic.loop  # the loop's own methods
     generic.advance(scenario.t_final)
@@ -234,7 +240,8 @@ def _foil_boats():
 def test_a_boat_of_other_foils_runs_straight_with_the_generic_numbers(foils):
     """The sail's trim and the rudder's inverse of a stall or table foil are look-ups (allocation): they
     trace to a short loop, which gives the generic code's derivatives, samples and run."""
-    scenario = dataclasses.replace(numpy_run("step_response", t_final=20.0), boat=_foil_boats()[foils])
+    # 10 s: the turn of Fig. 4's start (the rudder saturated, then released at about 4 s) and the settling
+    scenario = dataclasses.replace(numpy_run("step_response", t_final=10.0), boat=_foil_boats()[foils])
     run = Run(scenario)
     loop, fast = run.loop, run.straight
     rng = np.random.default_rng(11)
