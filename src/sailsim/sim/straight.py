@@ -569,8 +569,8 @@ def _leaves(tree, values: list, key: list) -> None:
     """Append ``tree``'s numbers to ``values`` (arrays flattened) and its structure to ``key``: tuples
     (named ones too), lists and dicts of arrays, numbers, None and strings."""
     kind = type(tree)
-    if kind is float:
-        values.append(tree)
+    if kind is float or kind is np.float64:  # scipy's times are NumPy's floats
+        values.append(float(tree))
         key.append("f")
     elif kind is np.ndarray:
         if tree.dtype.kind not in "fbi":  # unsigned integers wrap around, Python's do not
@@ -726,9 +726,20 @@ class _Compiled:
             except TraceError:
                 return None
             self.first = memo = (first, flat, tuple(structure))
-        values, key = list(memo[1]), [memo[2]]
+        values, key = list(memo[1]), [memo[2], len(args)]
         try:
-            _leaves(args, values, key)
+            for arg in args:  # _leaves(arg, values, key), its commonest leaves written out: this runs per call
+                kind = type(arg)
+                if kind is float or kind is np.float64:
+                    values.append(float(arg))
+                    key.append("f")
+                elif kind is np.ndarray and arg.dtype.kind == "f":
+                    values.extend(arg.ravel().tolist())
+                    key.append((arg.shape, "f"))
+                elif arg is None:
+                    key.append(None)
+                else:
+                    _leaves(arg, values, key)
         except TraceError:
             return None
         key = tuple(key)
