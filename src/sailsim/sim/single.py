@@ -266,13 +266,14 @@ class Run:
                 if not np.all(np.isfinite(solver.y)):
                     self.success, self.message = False, f"the state became non-finite at t = {solver.t:.6g} s"
                     break
-                if self.next_out < len(self.times) and \
-                        self.times[self.next_out] <= min(solver.t + 1e-12, horizon):
-                    dense = solver.dense_output()
-                    while self.next_out < len(self.times) and \
-                            self.times[self.next_out] <= min(solver.t + 1e-12, horizon):
-                        self._record(self.times[self.next_out], dense(self.times[self.next_out]))
-                        self.next_out += 1
+                due = self.next_out
+                while due < len(self.times) and self.times[due] <= min(solver.t + 1e-12, horizon):
+                    due += 1
+                if due > self.next_out:  # the step's rows, its dense output evaluated at them in one call
+                    states = solver.dense_output()(self.times[self.next_out:due])
+                    for k in range(due - self.next_out):
+                        self._record(self.times[self.next_out + k], states[:, k])
+                    self.next_out = due
                 if not self._check(solver.t, solver.y, solver):
                     break
             if self.success:
