@@ -728,7 +728,7 @@ class _Compiled:
             self.first = memo = (first, flat, tuple(structure))
         values, key = list(memo[1]), [memo[2], len(args)]
         try:
-            for arg in args:  # _leaves(arg, values, key), its commonest leaves written out: this runs per call
+            for arg in args:  # _leaves(arg, values, key), its commonest leaves written out (once a call)
                 kind = type(arg)
                 if kind is float or kind is np.float64:
                     values.append(float(arg))
