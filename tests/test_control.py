@@ -66,8 +66,10 @@ def ideal_plant(cases, t_final=3.0, dt=2.5e-3):
     return lyapunov(psi, omega, c_hat, c, rate * times, rate, k1, k2, k4), c_hat, W
 
 
-@settings(max_examples=15, deadline=None)
-@given(st.lists(case, min_size=1, max_size=25))
+# the ideal plant runs its cases as one batch, at about the cost of one case (1,200 steps of NumPy calls): a
+# few examples of many cases check more cases than many examples of a few
+@settings(max_examples=3, deadline=None)
+@given(st.lists(case, min_size=40, max_size=100))
 def test_lyapunov_function_never_increases_on_the_ideal_plant(cases):
     V, _, W = ideal_plant(cases)
     assert np.all(np.diff(V, axis=0) <= 1e-10 * (1.0 + V[0]))
