@@ -175,11 +175,12 @@ def test_6dof_with_heave_roll_pitch_held_is_the_3dof_model(rng, env):
 
     y0 = np.zeros(12)
     y0[2:5] = (1.2, 0.8, 0.1)
-    six = solve_ivp(held, (0, 60), y0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.arange(0, 60, 0.5))
+    # over 20 s (60 s before): the boat turns by 0.84 rad, and the runs agree to 1e-11 (3e-8 over 60 s)
+    six = solve_ivp(held, (0, 20), y0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.arange(0, 20, 0.5))
     three = solve_ivp(lambda t, y: MODELS["3dof"].rhs(y, Inputs(-0.6, 0.1), boat, env, wind, current),
-                      (0, 60), y0[:6], method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.arange(0, 60, 0.5))
+                      (0, 20), y0[:6], method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.arange(0, 20, 0.5))
     assert np.allclose(six.y[:6], three.y, rtol=1e-7, atol=1e-7)
-    assert abs(three.y[2, -1] - three.y[2, 0]) > 0.1
+    assert abs(three.y[2, -1] - three.y[2, 0]) > 0.5
 
 
 def test_4dof_upright_has_the_3dof_derivatives(rng, env):
