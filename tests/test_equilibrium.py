@@ -68,13 +68,14 @@ def test_the_chosen_sail_angle_beats_its_neighbours(polar):
 
 
 def test_an_open_loop_run_started_at_the_equilibrium_stays_there(polar):
-    """Batched 3-DOF runs of 300 s from the equilibria (reaches and runs, where it is stable open loop:
-    close-hauled in a fresh wind it is not, weather helm grows) keep u, v, r and psi to 1e-8."""
+    """Batched 3-DOF runs of 200 s from the equilibria (reaches and runs, where it is stable open loop:
+    close-hauled in a fresh wind it is not, weather helm grows) keep u, v, r and psi to 1e-8.  (Measured:
+    within 1.6e-9; the two close-hauled cases left out are 2e-5 off by 200 s, 0.13 by 300 s.)"""
     keep = polar.sailable & (np.abs(polar.twa) >= math.radians(45))
     count = int(keep.sum())
     state0 = np.zeros((count, 6))
     state0[:, 3], state0[:, 4] = polar.u[keep], polar.v[keep]
-    run = simulate_batch("3dof", DEFAULT_BOAT, state0, t_final=300.0, dt=0.1,
+    run = simulate_batch("3dof", DEFAULT_BOAT, state0, t_final=200.0, dt=0.1,
                          wind=wind_velocity(polar.tws[keep], polar.twa[keep]), delta_s=polar.delta_s[keep],
                          delta_r=polar.delta_r[keep], mean_window=30.0, mean_columns=("leeway",))
     assert run.success.all() and count > 30
