@@ -16,7 +16,7 @@ from sailsim.io import InputError
 from sailsim.sim import simulate
 
 BASE = """
-t_final = 10.0
+t_final = 6.0
 [boat]
 preset = "default"
 [wind]
