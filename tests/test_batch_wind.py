@@ -52,14 +52,15 @@ def test_batched_time_varying_run_agrees_with_the_single_path(wind, current):
     The wind is piecewise linear in time with kinks at its grid (gusty: every 1 s; schedule: 5, 5.5, 12 s),
     all on step boundaries of dt = 0.02 s, so no RK4 step straddles a kink and the agreement is that of a
     smooth problem: measured 5e-7 m in position and 2e-7 in angles and speeds (m/s, rad); the bounds are
-    about four times that.  The true wind columns are the same function at the same times (rounding)."""
-    s = scenario(wind, current)
+    about four times that.  The true wind columns are the same function at the same times (rounding).
+    13 s: past the schedule's last kink; the largest error is the same as over 20 s (the turn at 4 s)."""
+    s = scenario(wind, current, t_final=13.0)
     single = simulate(s)
     assert single.success
     batch = simulate_scenarios([s], dt=0.02, record_every=1)
     rows = batch.trajectory(0)
     index = np.searchsorted(rows.t, single.t - 1e-9)
-    assert np.allclose(rows.t[index], single.t, atol=1e-9, rtol=0.0) and len(index) == 41
+    assert np.allclose(rows.t[index], single.t, atol=1e-9, rtol=0.0) and len(index) == 27
     for column, tolerance in {"x": 2e-6, "y": 2e-6, "psi": 1e-6, "u": 1e-6, "v": 1e-6, "r": 1e-6,
                               "speed": 1e-6, "aws": 2e-6, "awa": 1e-6}.items():
         error = np.abs(rows[column][index] - single[column]).max()
@@ -73,9 +74,10 @@ def test_batched_time_varying_run_agrees_with_the_single_path(wind, current):
 
 def test_boats_of_different_seeds_in_one_batch_are_each_the_run_alone():
     """Four gust seeds (two with a tidal current) and a schedule in one batch: each boat's figures are its
-    run alone (to rounding: the schedule is resampled onto the union grid); the JAX engine gives the same."""
-    scenarios = [scenario({**GUSTY, "seed": k}, TIDAL if k % 2 else None) for k in range(4)] + [
-        scenario(SCHEDULE)
+    run alone (to rounding: the schedule is resampled onto the union grid); the JAX engine gives the same.
+    10 s: past the schedule's kinks at 5 and 5.5 s, the boats 2.5 to 5.8 m on (20 s: 5 to 14 m)."""
+    scenarios = [scenario({**GUSTY, "seed": k}, TIDAL if k % 2 else None, t_final=10.0) for k in range(4)] + [
+        scenario(SCHEDULE, t_final=10.0)
     ]
     options = {"dt": 0.05, "mean_columns": ("speed", "aws"), "record_every": 50}
     batch = simulate_scenarios(scenarios, **options)
