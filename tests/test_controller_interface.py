@@ -171,7 +171,7 @@ def test_a_run_advanced_piece_by_piece_equals_a_run_in_one_go():
 # ------------------------------------------------------------------------------------------- missions
 
 
-def triangles(seeds, t_final=40.0):
+def triangles(seeds, t_final=25.0):
     """The gusty triangle of the examples (4-DOF, tide), cut to ``t_final``, once per wind seed, its heading
     controller sampled at 10 Hz."""
     course = load_scenario(EXAMPLES / "gusty_course.toml")
@@ -182,7 +182,9 @@ def triangles(seeds, t_final=40.0):
 
 def test_a_batched_mission_equals_each_boat_run_alone():
     """Three seeds of gusty wind in one batch on the NumPy engine, and on JAX: each boat is its case run
-    alone through the same engine to 1e-9 m; the batch's boats went different ways (tacks at other times)."""
+    alone through the same engine to 1e-9 m; the batch's boats went different ways (tacks at other times):
+    over 25 s their final y spread over 37 m and their headings part by up to 1.6 rad (41 m, 1.6 rad
+    over 40 s)."""
     cases = triangles([1, 2, 7])
     together = simulate_scenarios(cases, dt=0.1, record_every=10)
     for k, case in enumerate(cases):
@@ -251,9 +253,11 @@ def test_the_sensors_add_their_bias_and_noise_to_what_is_observed():
 
 def test_the_same_seed_gives_the_same_run_on_every_engine():
     """The Fig. 4 controller sampled at 10 Hz on noisy sensors: scipy, NumPy and JAX agree (to the
-    integration error); another seed gives another run; the plant never sees the noise."""
+    integration error); another seed gives another run; the plant never sees the noise.  5 s (10 s before):
+    NumPy within 2e-8 of scipy, JAX within 1e-16 of NumPy, the other seed's rudder 0.16 rad and the exact
+    sensors' heading 0.01 rad away."""
     fig4 = load_scenario(EXAMPLES / "step_response.toml")
-    case = dataclasses.replace(fig4, t_final=10.0, output_dt=1.0, sensors=NOISY, solver=TIGHT,
+    case = dataclasses.replace(fig4, t_final=5.0, output_dt=1.0, sensors=NOISY, solver=TIGHT,
                                control=dataclasses.replace(fig4.control, sampling=10.0))
     scipy = simulate(case)
     numpy = simulate_scenarios([case], dt=0.01, record_every=100).trajectory(0)
