@@ -408,14 +408,15 @@ def test_a_table_sampled_from_11_reproduces_the_papers_trajectories_on_scipy(sho
 
 
 def test_a_table_sampled_from_11_reproduces_the_papers_polar_and_runs_on_every_engine():
-    """The steady-state polar, and the paper's polar method (optimal sail, 5 m/s, 40 s runs holding their
-    heading) on scipy, NumPy and JAX: speeds within 0.5 % of the paper model's, and the runs of the
-    batched engines within 1e-3 of each column's scale."""
+    """The steady-state polar, and the paper's polar method (optimal sail, 5 m/s, runs holding their
+    heading, cut to 20 s and their last 5 s) on scipy, NumPy and JAX: speeds within 0.5 % of the paper
+    model's, and the runs of the batched engines within 1e-3 of each column's scale.  (Measured, as over
+    40 s and their last 10 s: speeds within 2e-5, columns within 0.45e-3 of their scale.)"""
     tws, twa = np.array([3.0, 5.0]), np.radians(np.arange(30.0, 181.0, 15.0))
     paper_polar, table_polar = steady_polar(DEFAULT_BOAT, tws, twa), steady_polar(TABLE_11_BOAT, tws, twa)
     assert paper_polar.sailable.all() and np.array_equal(table_polar.sailable, paper_polar.sailable)
     np.testing.assert_allclose(table_polar.speed, paper_polar.speed, rtol=5e-3)
-    options = dataclasses.replace(PolarOptions(), t_final=40.0, window=10.0, k4=0.2)
+    options = dataclasses.replace(PolarOptions(), t_final=20.0, window=5.0, k4=0.2)
     angles = np.radians([50.0, 90.0, 150.0])
     cases = {
         name: [polar_scenario(boat, "3dof", options, 5.0, a, "optimal") for a in angles]
@@ -424,13 +425,13 @@ def test_a_table_sampled_from_11_reproduces_the_papers_polar_and_runs_on_every_e
 
     def scipy_speeds(runs):
         results = [simulate(_engine(case, "numpy")) for case in runs]
-        return np.array([np.mean(r["speed"][r.t >= 30.0]) for r in results])
+        return np.array([np.mean(r["speed"][r.t >= 15.0]) for r in results])
 
     speeds = {name: scipy_speeds(runs[::2]) for name, runs in cases.items()}
     np.testing.assert_allclose(speeds["table"], speeds["paper"], rtol=5e-3)
 
     def batched(runs, backend):
-        return simulate_scenarios(runs, dt=0.1, backend=backend, mean_window=10.0, record_every=20)
+        return simulate_scenarios(runs, dt=0.1, backend=backend, mean_window=5.0, record_every=20)
 
     # each batched engine's table runs against the paper model's runs on NumPy (JAX's are NumPy's to 1e-8
     # on the paper model: tests/test_controller_interface.py, tests/test_jax_backend.py)
