@@ -200,8 +200,8 @@ def test_a_batched_mission_equals_each_boat_run_alone():
 def test_a_batched_mission_sails_as_the_scipy_run():
     """A beat to a mark 50 m upwind then a reach to a second one, the heading controller at 10 Hz: batched
     (RK4 at 0.1 s) and on scipy (RK45, the paper's tolerances), the same marks, reached within a few
-    seconds of each other, and the same number of tacks."""
-    case = scenario_from_dict({"boat": {"preset": "default"}, "t_final": 160.0, "wind": {"speed": 5.0},
+    seconds of each other, and the same number of tacks.  150 s: both reach the second mark at 140 s."""
+    case = scenario_from_dict({"boat": {"preset": "default"}, "t_final": 150.0, "wind": {"speed": 5.0},
                                "initial": {"psi": 0.8, "u": 1.0}, "control": {"sampling": 10.0},
                                "mission": {"waypoints": [[50.0, 0.0], [50.0, 50.0]], "corridor": 15.0}})
     scipy = mission_summary(simulate(case))
