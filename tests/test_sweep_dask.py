@@ -6,11 +6,13 @@ and the rest goes on; Parquet and NetCDF read back (pandas, xarray) to the CSV's
 
 from __future__ import annotations
 
+import contextlib
+import importlib.util
+import io
 import json
+import multiprocessing
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,11 +22,14 @@ import pytest
 distributed = pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
 
+import dask  # noqa: E402  (distributed's own dependency)
+
 from sailsim.analysis.sweep import load_sweep, run_sweep  # noqa: E402
 from sailsim.cli import main  # noqa: E402
 
+# 3 s runs: the tests are of where the chunks run and how the file is written, not of the boat
 BASE = """
-t_final = 6.0
+t_final = 3.0
 [boat]
 preset = "default"
 [wind]
@@ -37,7 +42,7 @@ u = 1.0
 mode = "heading"
 sampling = 10.0
 [control.reference]
-times = [0.0, 4.0]
+times = [0.0, 2.0]
 headings = [1.5, 1.0]
 """
 
@@ -77,6 +82,17 @@ def reference(tmp_path_factory):
     return path, (folder / "out" / "results.csv").read_bytes()
 
 
+@pytest.fixture(scope="module", autouse=True)
+def forked_workers():
+    """Dask's ``forkserver`` start method for this module's worker processes (Dask's own tests use it):
+    each worker is forked from one server process that has imported distributed and sailsim's sweep,
+    instead of a new interpreter importing them again (``spawn``, the default: some 2 s a worker here).
+    Each is still a process of its own, with nothing of this one's, that a SIGKILL ends."""
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        distributed.utils.get_mp_context().set_forkserver_preload(["distributed", "sailsim.analysis.sweep"])
+        yield
+
+
 @pytest.fixture(scope="module")
 def cluster():
     """Two worker processes of one thread each, as ``--scheduler local:2`` starts them."""
@@ -85,36 +101,42 @@ def cluster():
         yield local
 
 
-def test_two_workers_write_the_in_process_file_byte_for_byte(reference, tmp_path, capsys):
-    path, expected = reference
-    assert main(["sweep", str(path), "--out", str(tmp_path), "--scheduler", "local:2",
-                 "--chunk-size", str(CHUNK)]) == 0
-    out = capsys.readouterr().out
-    assert "2 workers now; dashboard: http://" in out
-    assert "18 cases in 6 chunks; run now: 12 batched" in out and "6 one by one" in out
-    assert (tmp_path / "results.csv").read_bytes() == expected
+@pytest.fixture(scope="module")
+def local_run(reference, tmp_path_factory):
+    """``sailsim sweep --scheduler local:2`` (a LocalCluster of its own) into a new folder, with Parquet and
+    NetCDF too where pyarrow and xarray are installed: (the folder, what it printed)."""
+    path, _ = reference
+    out = tmp_path_factory.mktemp("local")
+    formats = [word for name, module in (("parquet", "pyarrow"), ("netcdf", "xarray"))
+               if importlib.util.find_spec(module) for word in ("--format", name)]
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        status = main(["sweep", str(path), "--out", str(out), "--scheduler", "local:2", "--chunk-size",
+                       str(CHUNK), *formats])
+    assert status == 0
+    return out, printed.getvalue()
 
 
-def test_progress_counts_the_cases_done_on_every_worker(reference, cluster, tmp_path):
-    path, expected = reference
-    calls = []
-    run_sweep(load_sweep(path), tmp_path, chunk_size=CHUNK, scheduler=cluster.scheduler_address,
-              progress=lambda done, total: calls.append((done, total)))
-    assert calls[0] == (0, 18) and calls[-1] == (18, 18) and len(calls) == 7
-    assert all(b[0] - a[0] == CHUNK for a, b in zip(calls, calls[1:]))
-    assert (tmp_path / "results.csv").read_bytes() == expected
+def test_two_workers_write_the_in_process_file_byte_for_byte(reference, local_run):
+    _, expected = reference
+    out, printed = local_run
+    assert "2 workers now; dashboard: http://" in printed
+    assert "18 cases in 6 chunks; run now: 12 batched" in printed and "6 one by one" in printed
+    assert (out / "results.csv").read_bytes() == expected
 
 
 def test_a_worker_killed_in_a_chunk_loses_and_duplicates_nothing(reference, cluster, tmp_path):
     """After the first chunk, the worker process running another chunk gets SIGKILL: the scheduler runs
     that chunk again elsewhere, and the file is the in-process one (the cluster's nanny then starts a new
-    worker in its place for the tests after this one)."""
+    worker in its place for the tests after this one).  The progress counts the cases done on every
+    worker, each chunk once, the one run again too."""
     path, expected = reference
-    killed = []
+    killed, calls = [], []
     with distributed.Client(cluster) as client:
         pids = client.run(os.getpid)
 
         def kill_a_busy_worker(done, total):
+            calls.append((done, total))
             if done == 0 or killed:
                 return
             for _ in range(200):
@@ -132,53 +154,59 @@ def test_a_worker_killed_in_a_chunk_loses_and_duplicates_nothing(reference, clus
     with pytest.raises(ProcessLookupError):
         os.kill(killed[0], 0)
     assert report.failed_chunks == () and report.cases == 18
+    assert calls[0] == (0, 18) and calls[-1] == (18, 18) and len(calls) == 7
+    assert all(b[0] - a[0] == CHUNK for a, b in zip(calls, calls[1:]))
     assert (tmp_path / "results.csv").read_bytes() == expected
 
 
 def test_a_client_killed_and_restarted_resumes_to_the_same_file(reference, cluster, tmp_path):
+    """The client, a process of its own running ``sailsim sweep`` (forked from the server of
+    forked_workers rather than a new interpreter: the same command, in some 0.1 s instead of 2 to 4 s), gets
+    SIGKILL in the middle of the sweep; the command run again resumes to the in-process file."""
     path, expected = reference
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "sailsim", "sweep", str(path), "--out", str(out), "--chunk-size", "1",
-               "--scheduler", cluster.scheduler_address]
-    client = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    args = ["sweep", str(path), "--out", str(out), "--chunk-size", "1", "--scheduler",
+            cluster.scheduler_address]
+    client = multiprocessing.get_context("forkserver").Process(target=main, args=(args,))
+    client.start()
     try:
         deadline = time.monotonic() + 120
         done = 0
-        while done < 2 and client.poll() is None and time.monotonic() < deadline:
+        while done < 2 and client.is_alive() and time.monotonic() < deadline:
             time.sleep(0.02)
             try:
                 done = json.loads((out / "sweep.json").read_text())["chunks_done"]
             except (OSError, ValueError):
                 pass
-        client.send_signal(signal.SIGKILL)
+        client.kill()
     finally:
-        client.wait()
-    assert client.returncode == -signal.SIGKILL
+        client.join()
+    assert client.exitcode == -signal.SIGKILL
     done = json.loads((out / "sweep.json").read_text())["chunks_done"]
     assert 2 <= done < 18, "the client was not killed in the middle of the sweep"
-    assert main(command[3:]) == 0
+    assert main(args) == 0
     assert (out / "results.csv").read_bytes() == expected
 
 
 FAILING = """
 [[axis]]
 field = "t_final"
-values = [10.0, 4.0]
+values = [4.0, 2.0]
 [[axis]]
 field = "output_dt"
-values = [0.5, 6.0]
+values = [0.5, 3.0]
 """
 
 
 @pytest.mark.parametrize("where", ["in-process", "cluster"])
 def test_a_chunk_that_fails_twice_is_recorded_and_the_rest_goes_on(where, cluster, tmp_path, capsys):
-    """Each value alone is valid, but t_final = 4 s with output_dt = 6 s is not: the chunk of that case
+    """Each value alone is valid, but t_final = 2 s with output_dt = 3 s is not: the chunk of that case
     raises on both tries; it gets rows of nan with success = 0, its reason in sweep.json, exit 1."""
     path = write_sweep(tmp_path, FAILING)
     args = ["sweep", str(path), "--out", str(tmp_path / "out"), "--chunk-size", "1"]
     assert main(args + (["--scheduler", cluster.scheduler_address] if where == "cluster" else [])) == 1
     out = capsys.readouterr().out
-    assert "chunk 3 (cases 3 to 3) failed twice: InputError:" in out and "'output_dt' = 6.0" in out
+    assert "chunk 3 (cases 3 to 3) failed twice: InputError:" in out and "'output_dt' = 3.0" in out
     table = pd.read_csv(tmp_path / "out" / "results.csv")
     assert list(table["case"]) == [0, 1, 2, 3] and list(table["success"]) == [1, 1, 1, 0]
     assert table.loc[3, ["final_speed", "mean_speed"]].isna().all()
@@ -189,13 +217,12 @@ def test_a_chunk_that_fails_twice_is_recorded_and_the_rest_goes_on(where, cluste
     assert "chunk 3 (cases 3 to 3) failed twice" in capsys.readouterr().out
 
 
-def test_parquet_and_netcdf_read_back_to_the_numbers_of_the_csv(reference, cluster, tmp_path):
+def test_parquet_and_netcdf_read_back_to_the_numbers_of_the_csv(reference, local_run):
     pytest.importorskip("pyarrow")
     xr = pytest.importorskip("xarray")
     import pyarrow.parquet as pq
-    path, expected = reference
-    assert main(["sweep", str(path), "--out", str(tmp_path), "--chunk-size", str(CHUNK), "--scheduler",
-                 cluster.scheduler_address, "--format", "parquet", "--format", "netcdf"]) == 0
+    _, expected = reference
+    tmp_path, _ = local_run
     assert (tmp_path / "results.csv").read_bytes() == expected
     csv = pd.read_csv(tmp_path / "results.csv", engine="python")
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results.parquet"), csv)
