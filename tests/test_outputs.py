@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -162,14 +163,17 @@ def test_a_full_disk_names_the_file(tmp_path, capsys):
     assert err == f"sailsim: error: {out / 'trajectory.csv'}: No space left on device"
 
 
-def test_no_numpy_warning_precedes_the_error_line(tmp_path):
+def test_no_numpy_warning_precedes_the_error_line(tmp_path, capfd):
     """A run whose state overflows (a surge of 1e200 m/s): NumPy's overflow warnings are not printed,
-    the one line is."""
+    the one line is.  In this process, with every warning recorded, not only the first of each place
+    (Python's default filter, what ``python -m sailsim`` would print); stderr at the file descriptor."""
     scenario = short_reach(tmp_path, engine="numpy", surge="1e200")
-    run = subprocess.run([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
-                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 1 and run.stderr.count("\n") == 1, run.stderr
-    assert "run failed" in run.stderr and "Warning" not in run.stderr
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        status = main(["simulate", str(scenario), "--out", str(tmp_path / "out")])
+    err = capfd.readouterr().err
+    assert status == 1 and err.count("\n") == 1, err
+    assert "run failed" in err and "Warning" not in err and caught == []
 
 
 def test_animate_works_without_a_mission(tmp_path, capsys):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
+import multiprocessing
 
 import numpy as np
 import pytest
@@ -104,6 +105,17 @@ def test_cases_the_batched_engine_cannot_run_go_to_scipy():
         speed_polar(*args, options=dataclasses.replace(options, engine="euler"))
 
 
+@pytest.fixture
+def preloaded_forkserver():
+    """The pool's workers fork from multiprocessing's forkserver (the polar's start method); started
+    after this, it imports sailsim's polar first, so that each pool's workers need not import it again
+    (1 to 2 s a pool here).  The list is tests/test_sweep_dask.py's: a process has one forkserver, with
+    the list set last before it started; a running one keeps its own."""
+    multiprocessing.get_context("forkserver").set_forkserver_preload(
+        ["distributed", "sailsim.analysis.sweep", "sailsim.analysis.polar"])
+
+
+@pytest.mark.usefixtures("preloaded_forkserver")
 def test_processes_give_the_serial_result():
     args = (DEFAULT_BOAT, [4.0], np.radians([50.0, 120.0]), np.radians([30.0]))
     options = dataclasses.replace(SERIAL, t_final=10.0, window=2.5, engine="scipy")

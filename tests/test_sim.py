@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -157,12 +155,15 @@ def test_negative_mass_in_a_boat_file_names_the_boat_file(tmp_path, capsys):
     assert "boat.toml" in error and "hull.m" in error and "-15.3" in error and "kg" in error
 
 
-def test_the_command_line_tool_prints_no_traceback(tmp_path):
+def test_the_command_line_tool_prints_no_traceback(tmp_path, capfd):
+    """In this process (``python -m sailsim`` is ``sys.exit(main())``; tests/test_outputs.py runs it): an
+    exception out of main, what Python would print as a traceback, fails the test; its exit status and
+    what it writes to the file descriptors are the command's."""
     path = scenario(BASE.replace("output_dt = 0.5", "output_dt = -1.0"), tmp_path)
-    done = subprocess.run([sys.executable, "-m", "sailsim", "simulate", str(path), "--out", str(tmp_path)],
-                          capture_output=True, text=True)
-    assert done.returncode == 2 and "Traceback" not in done.stderr
-    assert done.stderr.count("\n") == 1 and "output_dt" in done.stderr and "-1.0" in done.stderr
+    status = main(["simulate", str(path), "--out", str(tmp_path)])
+    out, err = capfd.readouterr()
+    assert status == 2 and "Traceback" not in err and out == ""
+    assert err.count("\n") == 1 and "output_dt" in err and "-1.0" in err
 
 
 def test_a_servo_run_built_in_python_is_reproduced_by_its_written_scenario(tmp_path):

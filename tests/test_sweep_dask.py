@@ -89,7 +89,9 @@ def forked_workers():
     instead of a new interpreter importing them again (``spawn``, the default: some 2 s a worker here).
     Each is still a process of its own, with nothing of this one's, that a SIGKILL ends."""
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
-        distributed.utils.get_mp_context().set_forkserver_preload(["distributed", "sailsim.analysis.sweep"])
+        # tests/test_polar.py's list too: a process has one forkserver, with the list set last before it
+        distributed.utils.get_mp_context().set_forkserver_preload(
+            ["distributed", "sailsim.analysis.sweep", "sailsim.analysis.polar"])
         yield
 
 
