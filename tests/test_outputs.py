@@ -5,6 +5,7 @@ named, a Ctrl-C at any moment one line, no NumPy warning before the error line."
 from __future__ import annotations
 
 import csv
+import math
 import os
 import signal
 import subprocess
@@ -36,14 +37,30 @@ def short_reach(folder: Path, t_final: float = 10.0, name: str = "reach.toml", e
     return path
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """The CPU time (user and system, s) process ``pid`` has used, from Linux's /proc; None elsewhere."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def wait_for_the_run(process: subprocess.Popen, out: Path, margin: float = 0.5) -> None:
     """Until ``sailsim simulate`` in ``process`` has made its output directory ``out`` (its scenario read,
-    the integration next), then ``margin`` seconds more: the signal sent then finds the run running."""
+    the integration next), then until it has used 0.1 s more of CPU (setting up the run and its first
+    step take some 0.015 s), whatever the load, or ``margin`` seconds where the CPU time is not known:
+    the signal sent then finds the run running."""
     deadline = time.monotonic() + 120
     while not out.is_dir() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert out.is_dir(), "the run never started"
-    time.sleep(margin)
+    start = cpu_seconds(process.pid)
+    if start is None:
+        time.sleep(margin)
+        return
+    while (cpu_seconds(process.pid) or math.inf) < start + 0.1 and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 def rows_of(path: Path) -> list[list[str]]:
