@@ -117,6 +117,15 @@ def test_a_resumed_sweep_writes_one_row_per_case(finished, capsys):
 HOLD = """
 import sys
 from pathlib import Path
+sys.modules["fcntl"] = None  # as on Windows, where there is no fcntl
+import sailsim.cli, sailsim.analysis.sweep, sailsim.analysis.sweep_dask
+import sailsim.analysis.sweep_formats
+try:
+    sailsim.cli.main(["sweep", "--help"])
+except SystemExit as done:
+    if done.code != 0:
+        raise
+del sys.modules["fcntl"]  # fcntl back, for the lock
 from sailsim.analysis.sweep import _locked
 with _locked(Path(sys.argv[1])):
     print("held", flush=True)
@@ -124,35 +133,47 @@ with _locked(Path(sys.argv[1])):
 """
 
 
-def test_a_second_process_on_the_same_directory_is_refused_until_the_first_ends(finished, capsys):
+@pytest.fixture(scope="module")
+def holder(finished_once, tmp_path_factory):
+    """One process for two tests: without fcntl it imports every sweep module and parses ``sweep --help``;
+    then, fcntl back, it holds the lock of a copy of the finished sweep's directory until it is killed.
+    (The process, what it printed before it held the lock, the copy's sweep file.)"""
+    folder = tmp_path_factory.mktemp("held")
+    shutil.copytree(finished_once, folder, dirs_exist_ok=True)
+    process = subprocess.Popen([sys.executable, "-c", HOLD, str(folder / "out")], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    printed = []
+    for line in process.stdout:
+        if line == "held\n":
+            break
+        printed.append(line)
+    yield process, "".join(printed), folder / "sweep.toml"
+    process.kill()
+    process.communicate()
+
+
+def test_a_second_process_on_the_same_directory_is_refused_until_the_first_ends(holder, capsys):
     """Another process holds the directory's lock: the sweep is refused with one line and changes nothing;
     once that process is killed (no clean exit), the lock is free and the sweep goes on."""
-    out = finished.parent / "out"
-    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(out)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
-    try:
-        assert holder.stdout.readline() == "held\n"
-        before = (out / "results.csv").read_bytes()
-        assert main(["sweep", str(finished), "--out", str(out)]) == 2
-        err = capsys.readouterr().err
-        assert err == f"sailsim: error: {out}: another sweep is running into this directory\n"
-        assert (out / "results.csv").read_bytes() == before
-    finally:
-        holder.kill()
-        holder.wait()
-    assert main(["sweep", str(finished), "--out", str(out)]) == 0
+    process, _, sweep = holder
+    out = sweep.parent / "out"
+    assert process.poll() is None, "the other process did not take the lock"
+    before = (out / "results.csv").read_bytes()
+    assert main(["sweep", str(sweep), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"sailsim: error: {out}: another sweep is running into this directory\n"
+    assert (out / "results.csv").read_bytes() == before
+    process.kill()
+    process.wait()
+    assert main(["sweep", str(sweep), "--out", str(out)]) == 0
     assert "(3 done before)" in capsys.readouterr().out
 
 
-def test_the_command_line_starts_without_fcntl():
-    """As on Windows, where there is no fcntl: every sweep module imports, and the CLI parses."""
-    code = ("import sys; sys.modules['fcntl'] = None\n"
-            "import sailsim.cli, sailsim.analysis.sweep, sailsim.analysis.sweep_dask\n"
-            "import sailsim.analysis.sweep_formats\n"
-            "sailsim.cli.main(['sweep', '--help'])\n")
-    result = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-    assert "--scheduler ADDRESS" in result.stdout
+def test_the_command_line_starts_without_fcntl(holder):
+    """As on Windows, where there is no fcntl: every sweep module imports, and the CLI parses (in the
+    process of the lock test, before it imports fcntl for the lock)."""
+    process, printed, _ = holder
+    assert "--scheduler ADDRESS" in printed, process.stderr.read() if process.poll() is not None else ""
 
 
 @pytest.mark.parametrize("module, args, words", [
