@@ -90,11 +90,14 @@ def test_an_interrupted_run_writes_the_rows_computed_before(tmp_path, monkeypatc
     assert (tmp_path / "out" / "scenario.toml").is_file()
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.0, "running"])
+@pytest.mark.parametrize("delay", [0.3, "running"])
 def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
-    """SIGINT while sailsim imports NumPy and SciPy, reads its file, runs: one line and exit 130, never a
-    traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of sailsim runs,
-    Python prints its traceback of the interrupted start-up: that is out of sailsim's reach.)"""
+    """SIGINT while sailsim imports NumPy and SciPy (held until they are done), runs: one line and exit
+    130, never a traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of
+    sailsim runs, Python prints its traceback of the interrupted start-up: that is out of sailsim's
+    reach.)  A fixed 1 s was a third moment: on a loaded machine still in the imports (as 0.3 s), on an
+    idle one in the run (as "running"); between, while it reads its file, the interrupt takes the same
+    way out as in the imports (main's handler)."""
     scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")  # hours
     process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
                                 str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
