@@ -31,8 +31,14 @@ def short_step():
     return simulate(step_scenario(times=(0.0, 5.0), t_final=15.0))
 
 
-def test_track_plot(tmp_path, short_step):
-    assert is_png(plot_track(short_step, tmp_path / "track.png"))
+@pytest.fixture(scope="module")
+def flat_track(short_step, tmp_path_factory):
+    """The track plot of the 3-DOF step (no heel), drawn once for the two tests that look at it."""
+    return plot_track(short_step, tmp_path_factory.mktemp("track") / "track.png")
+
+
+def test_track_plot(flat_track):
+    assert is_png(flat_track)
 
 
 def test_step_response_plot(tmp_path, short_step):
@@ -80,10 +86,10 @@ def png_size(path: Path) -> tuple[int, int]:
     return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
 
 
-def test_a_heeling_model_plots_the_heel_below_the_track(tmp_path, short_step):
+def test_a_heeling_model_plots_the_heel_below_the_track(tmp_path, flat_track):
     heeled = simulate(step_scenario(model="4dof", times=(0.0, 5.0), t_final=15.0))
-    flat, tall = plot_track(short_step, tmp_path / "3dof.png"), plot_track(heeled, tmp_path / "4dof.png")
-    assert is_png(tall) and png_size(tall)[1] > png_size(flat)[1]
+    tall = plot_track(heeled, tmp_path / "4dof.png")
+    assert is_png(tall) and png_size(tall)[1] > png_size(flat_track)[1]
     assert is_png(plot_step_response(heeled, tmp_path / "step.png"))
 
 
