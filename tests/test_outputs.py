@@ -5,11 +5,13 @@ named, a Ctrl-C at any moment one line, no NumPy warning before the error line."
 from __future__ import annotations
 
 import csv
+import math
 import os
 import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -35,14 +37,30 @@ def short_reach(folder: Path, t_final: float = 10.0, name: str = "reach.toml", e
     return path
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """The CPU time (user and system, s) process ``pid`` has used, from Linux's /proc; None elsewhere."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def wait_for_the_run(process: subprocess.Popen, out: Path, margin: float = 0.5) -> None:
     """Until ``sailsim simulate`` in ``process`` has made its output directory ``out`` (its scenario read,
-    the integration next), then ``margin`` seconds more: the signal sent then finds the run running."""
+    the integration next), then until it has used 0.1 s more of CPU (setting up the run and its first
+    step take some 0.015 s), whatever the load, or ``margin`` seconds where the CPU time is not known:
+    the signal sent then finds the run running."""
     deadline = time.monotonic() + 120
     while not out.is_dir() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert out.is_dir(), "the run never started"
-    time.sleep(margin)
+    start = cpu_seconds(process.pid)
+    if start is None:
+        time.sleep(margin)
+        return
+    while (cpu_seconds(process.pid) or math.inf) < start + 0.1 and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 def rows_of(path: Path) -> list[list[str]]:
@@ -72,11 +90,14 @@ def test_an_interrupted_run_writes_the_rows_computed_before(tmp_path, monkeypatc
     assert (tmp_path / "out" / "scenario.toml").is_file()
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.0, "running"])
+@pytest.mark.parametrize("delay", [0.3, "running"])
 def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
-    """SIGINT while sailsim imports NumPy and SciPy, reads its file, runs: one line and exit 130, never a
-    traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of sailsim runs,
-    Python prints its traceback of the interrupted start-up: that is out of sailsim's reach.)"""
+    """SIGINT while sailsim imports NumPy and SciPy (held until they are done), runs: one line and exit
+    130, never a traceback.  (Within Python's own start-up, the first 50 ms or so, before any line of
+    sailsim runs, Python prints its traceback of the interrupted start-up: that is out of sailsim's
+    reach.)  A fixed 1 s was a third moment: on a loaded machine still in the imports (as 0.3 s), on an
+    idle one in the run (as "running"); between, while it reads its file, the interrupt takes the same
+    way out as in the imports (main's handler)."""
     scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")  # hours
     process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
                                 str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -162,14 +183,17 @@ def test_a_full_disk_names_the_file(tmp_path, capsys):
     assert err == f"sailsim: error: {out / 'trajectory.csv'}: No space left on device"
 
 
-def test_no_numpy_warning_precedes_the_error_line(tmp_path):
+def test_no_numpy_warning_precedes_the_error_line(tmp_path, capfd):
     """A run whose state overflows (a surge of 1e200 m/s): NumPy's overflow warnings are not printed,
-    the one line is."""
+    the one line is.  In this process, with every warning recorded, not only the first of each place
+    (Python's default filter, what ``python -m sailsim`` would print); stderr at the file descriptor."""
     scenario = short_reach(tmp_path, engine="numpy", surge="1e200")
-    run = subprocess.run([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
-                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 1 and run.stderr.count("\n") == 1, run.stderr
-    assert "run failed" in run.stderr and "Warning" not in run.stderr
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        status = main(["simulate", str(scenario), "--out", str(tmp_path / "out")])
+    err = capfd.readouterr().err
+    assert status == 1 and err.count("\n") == 1, err
+    assert "run failed" in err and "Warning" not in err and caught == []
 
 
 def test_animate_works_without_a_mission(tmp_path, capsys):
