@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import shutil
 import tomllib
@@ -20,7 +19,7 @@ from sailsim.environment import current_model, ornstein_uhlenbeck, wind_series
 from sailsim.io import InputError, load_scenario, scenario_from_dict, scenario_to_toml
 from sailsim.params import GustyWind, ScheduledWind, TidalCurrent
 from sailsim.physics.frames import wrap_angle
-from sailsim.sim import simulate, simulate_scenarios
+from sailsim.sim import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 WIND_FROM_NORTH = {"speed": 5.0, "direction": 0.0}
@@ -30,14 +29,6 @@ def mission_scenario(waypoints, t_final, wind=WIND_FROM_NORTH, initial=None, **m
     return scenario_from_dict({"boat": {"preset": "default"}, "t_final": t_final, "wind": dict(wind),
                                "initial": initial or {"psi": 0.8, "u": 1.0},
                                "mission": {"waypoints": waypoints, **mission}})
-
-
-def batched(cases, dt=0.1):
-    """``cases`` sailed as one batch (RK4 at ``dt``, rows every 0.5 s): one :class:`Result` per case, its
-    scenario attached.  For tests of the guidance, not of an engine: a batch of two costs about what one
-    scipy run does (tests/test_controller_interface.py checks a batched mission against scipy)."""
-    batch = simulate_scenarios(cases, dt=dt, record_every=round(0.5 / dt))
-    return [dataclasses.replace(batch.trajectory(k), scenario=case) for k, case in enumerate(cases)]
 
 
 def off_wind(result):
@@ -76,12 +67,13 @@ def test_upwind_mark_is_reached_by_tacking_and_never_pinched():
 
 @pytest.fixture(scope="module")
 def triangles():
-    """The triangle sailed counter-clockwise (wing mark West) and clockwise, from mirrored starts, as one
-    batch; 220 s: the last mark is reached at 204 s."""
+    """The triangle sailed counter-clockwise (wing mark West) and clockwise, from mirrored starts (scipy:
+    two runs cost less than one batch of two on the RK4 engine, whose missions
+    tests/test_controller_interface.py checks against scipy); 220 s: the last mark is reached at 204 s."""
     signs = (1, -1)
     cases = [mission_scenario([[60.0, 0.0], [30.0, sign * 60.0], [0.0, 0.0]], 220.0,
                               initial={"psi": sign * 0.8, "u": 1.0}, corridor=15.0) for sign in signs]
-    return dict(zip(signs, batched(cases)))
+    return dict(zip(signs, map(simulate, cases)))
 
 
 @pytest.mark.parametrize("sign", [1, -1], ids=["counter-clockwise", "clockwise"])
@@ -148,7 +140,7 @@ def test_station_keeping_stays_near_the_mark():
 def test_line_following_holds_the_leg_in_a_cross_current():
     """A beam reach West from the start to a mark 150 m away, with 0.3 m/s of current to the North:
     heading for the mark, the boat is swept North of the leg (a pursuit curve); following the leg by
-    line of sight (lookahead 10 m) it stays close to it.  Both in one batch; the mark is reached at 83 s."""
+    line of sight (lookahead 10 m) it stays close to it.  The mark is reached at 82-83 s."""
     cases = [
         scenario_from_dict(
             {
@@ -163,7 +155,7 @@ def test_line_following_holds_the_leg_in_a_cross_current():
         for lookahead in (0.0, 10.0)
     ]
     cross_track = []
-    for result in batched(cases):
+    for result in map(simulate, cases):
         assert result["waypoint"][-1] == 1
         cross_track.append(np.abs(result["x"][result["waypoint"] == 0]).max())
     pursuit, line = cross_track
