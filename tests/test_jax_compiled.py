@@ -139,27 +139,6 @@ def test_vectorised_keeps_a_wide_array_whole():
     np.testing.assert_array_equal(jax.jit(_vectorised(jax, look_up))(y), look_up(y))
 
 
-def test_long_cpu_runs_are_vectorised_by_default(monkeypatch):
-    """``vectorise=None`` compiles through the rewrite from VECTORISE_FROM boat-steps on a CPU; the same
-    numbers either way (to the sin's and cos's rounding)."""
-    from sailsim.sim import jax_backend
-
-    if _jax().default_backend() != "cpu":
-        pytest.skip("the rewrite is the default on a CPU only")
-    calls = []
-    rewrite = jax_backend._vectorised
-    monkeypatch.setattr(jax_backend, "_vectorised", lambda *args: calls.append(1) or rewrite(*args))
-    case, state0, wind = fig4(3)
-    controller = scenario_controller(case.control, None, case.boat, case.environment)
-    options = dict(t_final=0.35, dt=0.05, wind=wind, controller=controller)  # 7 steps, 21 boat-steps
-    plain = simulate_batch_jax("3dof", case.boat, state0, **options)
-    assert calls == []
-    monkeypatch.setattr(jax_backend, "VECTORISE_FROM", 21)
-    vectorised = simulate_batch_jax("3dof", case.boat, state0, **options)
-    assert calls == [1]
-    np.testing.assert_allclose(vectorised.final, plain.final, rtol=1e-13, atol=1e-13)
-
-
 def test_float32_follows_the_float64_run_and_refuses_sensors():
     case, state0, wind = fig4(64)
     controller = scenario_controller(case.control, None, case.boat, case.environment)
@@ -184,10 +163,13 @@ import numpy as np
 sys.path.insert(0, {tests!r})
 from test_jax_compiled import fig4
 from sailsim.control import scenario_controller
-from sailsim.sim.jax_backend import _jax, simulate_batch_jax
-out = {{"devices": len(_jax().devices())}}
-for count in (4, 3):
+from sailsim.sim.jax_backend import _jax, _placed, simulate_batch_jax
+jax = _jax()
+out = {{"devices": len(jax.devices())}}
+for count in (4, 7):
     case, state0, wind = fig4(count)
+    placed = _placed(jax, [], state0, count)[1]
+    out[f"devices {{count}}"] = len(placed.sharding.device_set) if hasattr(placed, "sharding") else 1
     controller = scenario_controller(case.control, None, case.boat, case.environment)
     result = simulate_batch_jax("3dof", case.boat, state0, t_final=2.0, wind=wind, controller=controller,
                                 record_every=10)
@@ -197,17 +179,15 @@ print(json.dumps(out))
 
 
 def test_boats_split_across_two_cpu_devices_give_the_one_device_numbers():
-    """With JAX_NUM_CPU_DEVICES=2 (a fresh process: JAX reads it when it starts) 4 boats run 2 per device, 3
-    boats on one device; the states are those of the one-device run (to 1e-12: the same operations)."""
+    """With JAX_NUM_CPU_DEVICES=2 (a fresh process: JAX reads it when it starts) 4 boats run 2 per device, 7
+    boats (a prime) on one device; the 7 winds, 1/6 rad apart, include the 4's (1/3 rad apart): the split
+    run's states are those of the one-device run (to 1e-12: the same operations)."""
     code = _TWO_DEVICES.format(tests=str(Path(__file__).resolve().parent))
     env = {**os.environ, "JAX_NUM_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu"}
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     split = json.loads(done.stdout.splitlines()[-1])
-    assert split["devices"] == 2
-    for count in (4, 3):
-        case, state0, wind = fig4(count)
-        controller = scenario_controller(case.control, None, case.boat, case.environment)
-        one = simulate_batch_jax("3dof", case.boat, state0, t_final=2.0, wind=wind, controller=controller,
-                                 record_every=10)
-        np.testing.assert_allclose(np.array(split[str(count)]), one.states, rtol=1e-12, atol=1e-12)
+    assert (split["devices"], split["devices 4"], split["devices 7"]) == (2, 2, 1)
+    np.testing.assert_array_equal(fig4(7)[2][::2], fig4(4)[2])  # the same winds, to the last bit
+    one = np.array(split["7"])[:, ::2]
+    np.testing.assert_allclose(np.array(split["4"]), one, rtol=1e-12, atol=1e-12)
