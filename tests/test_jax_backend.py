@@ -15,12 +15,19 @@ from sailsim.sim.batch import broadcast_boat, simulate_batch
 from sailsim.sim.jax_backend import simulate_batch_jax
 
 
-def test_jax_and_numpy_paths_agree():
+def test_jax_and_numpy_paths_agree(monkeypatch):
     """4-DOF, per-boat boats, wind and angles, servos, a sampled controller written against the array
     namespace, a failing boat, history and means: the same numbers to 1e-9.  Compiled through the jaxpr
-    rewrite (``vectorise=True``: a run this short would get the plain program, which the other JAX tests
-    run)."""
-    pytest.importorskip("jax")
+    rewrite (``vectorise=True``: a run this short would get the plain program).  ``vectorise=None``
+    compiles through the rewrite from VECTORISE_FROM boat-steps on a CPU, the plain program below; the
+    same numbers either way (to the sin's and cos's rounding)."""
+    jax = pytest.importorskip("jax")
+    from sailsim.sim import jax_backend
+
+    compile_run, asked = jax_backend._compiled, []
+    monkeypatch.setattr(jax_backend, "_compiled",
+                        lambda static, skeleton, vectorise: asked.append(vectorise)
+                        or compile_run(static, skeleton, vectorise))
 
     class Controller:  # sampled at 2 Hz, written against the observation's array namespace
         period = 0.5
@@ -50,6 +57,7 @@ def test_jax_and_numpy_paths_agree():
     )
     reference = simulate_batch("4dof", boat, state0, **options)
     compiled = simulate_batch_jax("4dof", boat, state0, vectorise=True, **options)
+    assert asked == [True]
     assert compiled.success.tolist() == reference.success.tolist() == [True, True, True, False]
     np.testing.assert_allclose(compiled.t_failed, reference.t_failed)
     for name in ("states", "delta_s", "delta_r", "final", "final_delta_s", "final_delta_r"):
@@ -58,13 +66,27 @@ def test_jax_and_numpy_paths_agree():
     for name, value in reference.means.items():
         np.testing.assert_allclose(compiled.means[name], value, rtol=1e-9, atol=1e-12, err_msg=name)
 
+    # the default: the rewrite on a CPU from VECTORISE_FROM boat-steps (4 boats, 200 steps here)
+    cpu = jax.default_backend() == "cpu"
+    monkeypatch.setattr(jax_backend, "VECTORISE_FROM", 4 * 200)
+    default = simulate_batch_jax("4dof", boat, state0, **options)
+    monkeypatch.setattr(jax_backend, "VECTORISE_FROM", 4 * 200 + 1)
+    plain = simulate_batch_jax("4dof", boat, state0, **options)
+    assert asked == [True, cpu, False]
+    for result in (default, plain):
+        for name in ("states", "final", "delta_s", "delta_r"):
+            np.testing.assert_allclose(getattr(result, name), getattr(compiled, name), rtol=1e-13, atol=1e-13,
+                                       err_msg=name)
+        assert result.success.tolist() == compiled.success.tolist()
+        for name, value in compiled.means.items():
+            np.testing.assert_allclose(result.means[name], value, rtol=1e-13, atol=1e-13, err_msg=name)
+
     # other parameter values, same shapes: the compiled run is reused and gives the new numbers
-    from sailsim.sim.jax_backend import _compiled
-    hits = _compiled.cache_info().hits
+    hits = compile_run.cache_info().hits
     options["wind"] = 1.2 * options["wind"]
     boat = broadcast_boat(boat, {"sail.area": [0.5, 0.6, 0.7, 0.59]})
     again = simulate_batch_jax("4dof", boat, state0, vectorise=True, **options)
-    assert _compiled.cache_info().hits == hits + 1
+    assert compile_run.cache_info().hits == hits + 1
     np.testing.assert_allclose(again.final, simulate_batch("4dof", boat, state0, **options).final, rtol=1e-9,
                                atol=1e-12)
     assert np.abs(again.final - compiled.final)[:3].max() > 0.1
