@@ -31,6 +31,23 @@ def fig4(count: int):
     return case, state0, wind
 
 
+#: The Fig. 4 batch's options: 5 s, the states every second, the means over the last one.
+FIG4 = dict(t_final=5.0, dt=0.05, record_every=20, mean_window=1.0, mean_columns=("u", "speed"))
+
+
+def fig4_run(count: int, **options):
+    """:func:`fig4` for ``count`` boats run with the options of ``FIG4`` on the JAX engine."""
+    case, state0, wind = fig4(count)
+    controller = scenario_controller(case.control, None, case.boat, case.environment)
+    return simulate_batch_jax("3dof", case.boat, state0, wind=wind, controller=controller, **FIG4, **options)
+
+
+@pytest.fixture(scope="module")
+def fig4_64():
+    """The Fig. 4 batch of 64 boats in float64 on one device (compiled once for the tests that use it)."""
+    return fig4_run(64)
+
+
 def test_sincos_is_within_two_ulp_of_libm_and_exact_at_multiples_of_half_pi():
     _jax()
     rng = np.random.default_rng(3)
@@ -139,13 +156,11 @@ def test_vectorised_keeps_a_wide_array_whole():
     np.testing.assert_array_equal(jax.jit(_vectorised(jax, look_up))(y), look_up(y))
 
 
-def test_float32_follows_the_float64_run_and_refuses_sensors():
+def test_float32_follows_the_float64_run_and_refuses_sensors(fig4_64):
     case, state0, wind = fig4(64)
     controller = scenario_controller(case.control, None, case.boat, case.environment)
-    options = dict(t_final=5.0, dt=0.05, wind=wind, controller=controller, record_every=20, mean_window=1.0,
-                   mean_columns=("u", "speed"))
-    double = simulate_batch_jax("3dof", case.boat, state0, **options)
-    single = simulate_batch_jax("3dof", case.boat, state0, dtype="float32", **options)
+    options = dict(wind=wind, controller=controller, **FIG4)
+    double, single = fig4_64, fig4_run(64, dtype="float32")
     assert single.final.dtype == single.states.dtype == np.float64
     assert single.success.all()
     np.testing.assert_allclose(single.states, double.states, rtol=1e-5, atol=1e-5)
@@ -161,33 +176,32 @@ _TWO_DEVICES = """
 import json, sys
 import numpy as np
 sys.path.insert(0, {tests!r})
-from test_jax_compiled import fig4
-from sailsim.control import scenario_controller
-from sailsim.sim.jax_backend import _jax, _placed, simulate_batch_jax
+from test_jax_compiled import fig4_run
+from sailsim.sim.jax_backend import _jax, _placed
 jax = _jax()
-out = {{"devices": len(jax.devices())}}
-for count in (4, 7):
-    case, state0, wind = fig4(count)
-    placed = _placed(jax, [], state0, count)[1]
-    out[f"devices {{count}}"] = len(placed.sharding.device_set) if hasattr(placed, "sharding") else 1
-    controller = scenario_controller(case.control, None, case.boat, case.environment)
-    result = simulate_batch_jax("3dof", case.boat, state0, t_final=2.0, wind=wind, controller=controller,
-                                record_every=10)
-    out[count] = result.states.tolist()
+placed = {{count: _placed(jax, [], np.zeros((count, 6)), count)[1] for count in (64, 7)}}
+out = {{"devices": len(jax.devices()), **{{f"devices {{count}}": len(p.sharding.device_set)
+                                          if hasattr(p, "sharding") else 1 for count, p in placed.items()}}}}
+result = fig4_run(64)
+out.update(states=result.states.tolist(), final=result.final.tolist(),
+           means={{name: value.tolist() for name, value in result.means.items()}})
 print(json.dumps(out))
 """
 
 
-def test_boats_split_across_two_cpu_devices_give_the_one_device_numbers():
-    """With JAX_NUM_CPU_DEVICES=2 (a fresh process: JAX reads it when it starts) 4 boats run 2 per device, 7
-    boats (a prime) on one device; the 7 winds, 1/6 rad apart, include the 4's (1/3 rad apart): the split
-    run's states are those of the one-device run (to 1e-12: the same operations)."""
+def test_boats_split_across_two_cpu_devices_give_the_one_device_numbers(fig4_64):
+    """With JAX_NUM_CPU_DEVICES=2 (a fresh process: JAX reads it when it starts) 64 boats run 32 per device
+    (7, a prime, would run on one); the states, final states and means are those of the one-device run
+    here (to 1e-12: the same operations)."""
     code = _TWO_DEVICES.format(tests=str(Path(__file__).resolve().parent))
     env = {**os.environ, "JAX_NUM_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu"}
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     split = json.loads(done.stdout.splitlines()[-1])
-    assert (split["devices"], split["devices 4"], split["devices 7"]) == (2, 2, 1)
-    np.testing.assert_array_equal(fig4(7)[2][::2], fig4(4)[2])  # the same winds, to the last bit
-    one = np.array(split["7"])[:, ::2]
-    np.testing.assert_allclose(np.array(split["4"]), one, rtol=1e-12, atol=1e-12)
+    assert (split["devices"], split["devices 64"], split["devices 7"]) == (2, 2, 1)
+    one = fig4_64
+    np.testing.assert_allclose(np.array(split["states"]), one.states, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.array(split["final"]), one.final, rtol=1e-12, atol=1e-12)
+    assert split["means"].keys() == one.means.keys()
+    for name, value in one.means.items():
+        np.testing.assert_allclose(np.array(split["means"][name]), value, rtol=1e-12, atol=1e-12)
