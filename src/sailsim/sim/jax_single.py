@@ -57,8 +57,10 @@ def _unpack(jnp, vector, layout):
 
 
 def _bucket(count: int) -> int:
-    """``count`` rounded up to a power of two (at least 1): arrays of a few sizes, so few compilations."""
-    return 1 << (max(count, 1) - 1).bit_length()
+    """``count`` rounded up to a power of two (at least 2): arrays of a few sizes, so few compilations (a
+    served run's first call, with the rows at 0 and at its first sample, and its later ones, one row each,
+    share one)."""
+    return 1 << (max(count, 2) - 1).bit_length()
 
 
 class CompiledSegments:
