@@ -241,13 +241,22 @@ def test_baselines_beat_random_by_a_wide_margin():
 jax = pytest.importorskip("jax")
 
 
-def test_functional_env_is_the_numpy_env_traced():
+@pytest.fixture(scope="module")
+def functional():
+    """The hard configuration's Waypoint task with heading actions over 2 s (4 steps) as pure JAX functions,
+    and the jitted reset and step of 3 boats (:func:`vector_functions`: traced once for the tests here)."""
+    from sailsim.envs.functional import SailFuncEnv, vector_functions
+
+    func = SailFuncEnv("Waypoint", episode_length=2.0, action="heading", **HARD)
+    return (func, *vector_functions(func, 3))
+
+
+def test_functional_env_is_the_numpy_env_traced(functional):
     """Given the same draws, the JAX functional form steps the episodes of the NumPy core to 1e-9, noise,
-    gusts, servo and 4-DOF included, jitted and vmapped."""
+    gusts, servo and 4-DOF included, jitted and vmapped (through the vector step), to the truncation."""
+    from sailsim.envs.functional import VectorState
 
-    from sailsim.envs.functional import SailFuncEnv
-
-    func = SailFuncEnv("Waypoint", episode_length=3.0, action="heading", **HARD)
+    func, _, step = functional
     core = func.episodes
     rng = np.random.default_rng(0)
     draws = [draw(rng, core.draws) for _ in range(3)]
@@ -255,44 +264,40 @@ def test_functional_env_is_the_numpy_env_traced():
     numpy_state = core.start(u, seed)
     jnp = jax.numpy
     state = jax.jit(jax.vmap(lambda a, b: core.start(a[None], b[None])))(jnp.asarray(u), jnp.asarray(seed))
-
-    @jax.jit
-    @jax.vmap
-    def step(state, action):
-        new = func.transition(state, action)
-        return new, func.observation(new), func.reward(state, action, new)
-
+    state, key = VectorState(state, jnp.zeros(3, dtype=bool)), jax.random.PRNGKey(0)
     error = 0.0
     for _ in range(4):
         action = rng.uniform(-1, 1, (3, 1))
         new_numpy = core.step(numpy_state, action)
-        state, observation, reward = step(state, jnp.asarray(action))
+        state, observation, reward, terminated, truncated = step(state, jnp.asarray(action), key)
         error = max(error, np.abs(np.asarray(observation) - core.observe(new_numpy)).max(),
                     np.abs(np.asarray(reward) - core.reward(numpy_state, new_numpy)).max())
         numpy_state = new_numpy
-    assert error <= 1e-9
+        assert np.array_equal(truncated, core.truncated(numpy_state))
+    assert error <= 1e-9 and np.all(np.asarray(truncated)) and not np.any(np.asarray(terminated))
 
 
-def test_functional_vector_autoresets_on_the_next_step():
+def test_functional_vector_autoresets_on_the_next_step(functional):
     """vector_functions: Gymnasium's next-step autoreset; Gymnasium's FunctionalJaxEnv runs the FuncEnv."""
     from gymnasium.envs.functional_jax_env import FunctionalJaxEnv
 
-    from sailsim.envs.functional import SailFuncEnv, vector_functions
+    from sailsim.envs.functional import SailFuncEnv
 
-    func = SailFuncEnv("Heading", episode_length=1.0)
-    reset, step = vector_functions(func, 4)
+    func, reset, step = functional
     key = jax.random.PRNGKey(0)
     state, observation = reset(key)
-    action = jax.numpy.zeros((4, 2))
-    state, _, reward, terminated, truncated = step(state, action, key)
-    assert not np.any(truncated)
+    action = np.zeros((3, 1))
+    for _ in range(3):
+        state, _, reward, terminated, truncated = step(state, action, key)
+        assert not np.any(np.asarray(truncated))
     state, _, reward, terminated, truncated = step(state, action, key)
     assert np.all(np.asarray(truncated)) and not np.any(np.asarray(terminated))
     state, observation, reward, terminated, truncated = step(state, action, key)  # all start anew
-    assert np.all(np.asarray(reward) == 0.0) and not np.any(np.asarray(truncated | terminated))
+    assert np.all(np.asarray(reward) == 0.0) and not np.any(np.asarray(truncated) | np.asarray(terminated))
     assert np.allclose(np.asarray(observation)[:, func.episodes.names.index("time_left")], 1.0)
-    func.transform(jax.jit)
-    env = FunctionalJaxEnv(func)
+    single = SailFuncEnv("Heading", episode_length=1.0)
+    single.transform(jax.jit)
+    env = FunctionalJaxEnv(single)
     observation, _ = env.reset(seed=0)
     assert env.observation_space.contains(np.asarray(observation))
     assert np.isfinite(env.step(jax.numpy.array([0.3, -0.1]))[1])
