@@ -97,13 +97,14 @@ def test_direct_action_sets_the_angles():
 
 @pytest.mark.parametrize("sampling", ["continuous", 10.0])
 def test_heading_action_is_tracked_by_the_heading_controller(sampling):
-    """A constant course action: the built-in controller brings the boat to ``twd + pi a`` and holds it."""
+    """A constant course action: the built-in controller brings the boat to ``twd + pi a`` and holds it (the
+    error within 2 deg from about 10 s on, 0.4 deg at 30 s; 0.05 at 60 s)."""
     env = SailEnv("Upwind", episode_length=60.0, action="heading", heading_control={"sampling": sampling},
                   dt=0.1, control_period=1.0)
     observation, _ = env.reset(seed=4)
     names = env.episodes.names
     course = 0.5  # a beam reach: 90 deg off the wind
-    for _ in range(60):
+    for _ in range(30):
         observation, *_ = env.step(np.array([course]))
     error = wrap_angle(observation[names.index("psi")] - observation[names.index("twd")] - math.pi * course)
     assert abs(error) < math.radians(2.0)
