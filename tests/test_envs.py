@@ -64,7 +64,8 @@ def test_same_seed_same_episode():
 def test_vector_env_equals_single_envs(task, options):
     """Boat i of the vector env (reset with seed s) runs the episodes of a single env reset with s + i,
     through two autoresets; Gymnasium's next-step autoreset: reward 0, not done, the action ignored."""
-    count, steps, fast = 3, 14, dict(episode_length=3.0, dt=0.1)  # the equality holds at any dt
+    # episodes of 3 steps, the 4th and 8th the autoresets; the equality holds at any dt and length
+    count, steps, fast = 3, 8, dict(episode_length=1.5, dt=0.1)
     vector = gym.make_vec(f"sailsim/{task}-v0", num_envs=count, vectorization_mode="vector_entry_point",
                           **fast, **options)
     assert isinstance(vector, SailVectorEnv)
