@@ -52,15 +52,16 @@ def test_sincos_is_within_two_ulp_of_libm_and_exact_at_multiples_of_half_pi():
     _jax()
     rng = np.random.default_rng(3)
     x = np.concatenate([rng.uniform(-s, s, 200_000) for s in (1e-6, 1.0, 10.0, 1e3, 1e6)])
-    sin, cos = map(np.asarray, jax.jit(lambda v: sincos(jax.numpy, v))(x))
+    k = np.arange(-10_000, 10_000) * (np.pi / 2)
+    # one compiled call for the three sets: random, multiples of pi/2, special values
+    both = np.asarray(jax.jit(lambda v: sincos(jax.numpy, v))(np.concatenate([x, k, [np.nan, np.inf, -np.inf,
+                                                                                    0.0]])))
+    (sin, cos), multiples, special = both[:, :x.size], both[:, x.size:-4], both[:, -4:]
     for value, reference in ((sin, np.sin(x)), (cos, np.cos(x))):
         assert np.all(np.abs(value - reference) <= 2 * np.spacing(np.abs(reference)))
         assert np.mean(value == reference) > 0.8  # mostly the same double
-    k = np.arange(-10_000, 10_000) * (np.pi / 2)
-    sin, cos = map(np.asarray, jax.jit(lambda v: sincos(jax.numpy, v))(k))
-    np.testing.assert_array_equal(sin, np.sin(k))
-    np.testing.assert_array_equal(cos, np.cos(k))
-    special = np.asarray(jax.jit(lambda v: sincos(jax.numpy, v))(np.array([np.nan, np.inf, -np.inf, 0.0])))
+    np.testing.assert_array_equal(multiples[0], np.sin(k))
+    np.testing.assert_array_equal(multiples[1], np.cos(k))
     assert np.isnan(special[:, :3]).all() and special[:, 3].tolist() == [0.0, 1.0]
 
 
