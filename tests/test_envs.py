@@ -221,13 +221,13 @@ def test_bad_input_is_a_one_line_error(tmp_path):
 
 
 def test_baselines_beat_random_by_a_wide_margin():
-    """Eight short episodes per task (RK4 at 0.2 s, acting every 1 s; the returns are those at 0.1 s to
-    0.05): the built-in controllers score far above uniform random actions (the README's table has 100
-    full episodes)."""
-    fast = dict(dt=0.2, control_period=1.0)
+    """Eight short episodes per task (RK4 at 0.25 s, acting every 1 s; the mean returns are those at 0.1 s
+    to 0.2, 3 % of Upwind's): the built-in controllers score far above uniform random actions (the README's
+    table has 100 full episodes)."""
+    fast = dict(dt=0.25, control_period=1.0)
     # Heading's transient takes most of 30 s (the baseline's worst return then -13.9, random's best -6.8);
-    # the Upwind margin at 20 s: 6.6 against -9.2 (21 standard errors); every Waypoint baseline boat
-    # reaches its mark within 38 s (worst return 0.95 at 50 s, random's best -0.7, 11 standard errors)
+    # the Upwind margin at 20 s: 6.3 against -9.2 (21 standard errors); every Waypoint baseline boat
+    # reaches its mark within 38 s (worst return 0.92 at 50 s, random's best -0.7, 11 standard errors)
     cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=20.0),
              "Waypoint": dict(episode_length=50.0, min_distance=20.0, max_distance=40.0)}
     for task, options in cases.items():
