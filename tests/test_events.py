@@ -126,7 +126,7 @@ LIGHT = {"t_final": 20.0, "wind": {"speed": 5.0}, "initial": {"psi": math.pi / 2
          "boat": {"preset": "default", "hull": {"m": 0.01, "m11": 0.0112, "m22": 0.0173, "J33": 0.00163,
                                                 "J11": 0.00133}}}
 STEP = tomllib.loads((Path(__file__).parents[1] / "examples" / "step_response.toml").read_text())
-CHATTER = {**STEP, "t_final": 20.0,
+CHATTER = {**STEP,
            "control": {**STEP["control"], "k1": 1e6, "k2": 1e6, "k3": 1e6, "k4": 1e6}}
 CHATTER.pop("boat")
 
