@@ -37,7 +37,9 @@ def test_check_env_passes(task, options):
     env = gym.make(f"sailsim/{task}-v0", episode_length=3.0, render_mode="rgb_array", **options)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped, skip_render_check=task != "Heading")
+        # the render check once: render_frame draws alike whatever the action (the angles it reads are
+        # the observation's, engine.angles), and two matplotlib frames cost 0.5 s
+        check_env(env.unwrapped, skip_render_check=(task, options) != ("Heading", {}))
     others = [str(w.message) for w in caught if not any(b in str(w.message) for b in _BOUNDS)]
     assert others == []
 
