@@ -37,7 +37,9 @@ def test_check_env_passes(task, options):
     env = gym.make(f"sailsim/{task}-v0", episode_length=3.0, render_mode="rgb_array", **options)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped, skip_render_check=task != "Heading")
+        # the render check once: render_frame draws alike whatever the action (the angles it reads are
+        # the observation's, engine.angles), and two matplotlib frames cost 0.5 s
+        check_env(env.unwrapped, skip_render_check=(task, options) != ("Heading", {}))
     others = [str(w.message) for w in caught if not any(b in str(w.message) for b in _BOUNDS)]
     assert others == []
 
@@ -64,7 +66,8 @@ def test_same_seed_same_episode():
 def test_vector_env_equals_single_envs(task, options):
     """Boat i of the vector env (reset with seed s) runs the episodes of a single env reset with s + i,
     through two autoresets; Gymnasium's next-step autoreset: reward 0, not done, the action ignored."""
-    count, steps, fast = 3, 14, dict(episode_length=3.0, dt=0.1)  # the equality holds at any dt
+    # episodes of 3 steps, the 4th and 8th the autoresets; the equality holds at any dt and length
+    count, steps, fast = 3, 8, dict(episode_length=1.5, dt=0.1)
     vector = gym.make_vec(f"sailsim/{task}-v0", num_envs=count, vectorization_mode="vector_entry_point",
                           **fast, **options)
     assert isinstance(vector, SailVectorEnv)
@@ -97,13 +100,14 @@ def test_direct_action_sets_the_angles():
 
 @pytest.mark.parametrize("sampling", ["continuous", 10.0])
 def test_heading_action_is_tracked_by_the_heading_controller(sampling):
-    """A constant course action: the built-in controller brings the boat to ``twd + pi a`` and holds it."""
+    """A constant course action: the built-in controller brings the boat to ``twd + pi a`` and holds it (the
+    error within 2 deg from about 10 s on, 0.4 deg at 30 s; 0.05 at 60 s)."""
     env = SailEnv("Upwind", episode_length=60.0, action="heading", heading_control={"sampling": sampling},
                   dt=0.1, control_period=1.0)
     observation, _ = env.reset(seed=4)
     names = env.episodes.names
     course = 0.5  # a beam reach: 90 deg off the wind
-    for _ in range(60):
+    for _ in range(30):
         observation, *_ = env.step(np.array([course]))
     error = wrap_angle(observation[names.index("psi")] - observation[names.index("twd")] - math.pi * course)
     assert abs(error) < math.radians(2.0)
@@ -219,12 +223,15 @@ def test_bad_input_is_a_one_line_error(tmp_path):
 
 
 def test_baselines_beat_random_by_a_wide_margin():
-    """Eight short episodes per task (RK4 at 0.2 s, acting every 1 s; the returns are those at 0.1 s to
-    0.05): the built-in controllers score far above uniform random actions (the README's table has 100
-    full episodes)."""
-    fast = dict(dt=0.2, control_period=1.0)
-    cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=40.0),
-             "Waypoint": dict(episode_length=150.0, min_distance=20.0, max_distance=40.0)}
+    """Eight short episodes per task (RK4 at 0.25 s, acting every 1 s; the mean returns are those at 0.1 s
+    to 0.2, 3 % of Upwind's): the built-in controllers score far above uniform random actions (the README's
+    table has 100 full episodes)."""
+    fast = dict(dt=0.25, control_period=1.0)
+    # Heading's transient takes most of 30 s (the baseline's worst return then -13.9, random's best -6.8);
+    # the Upwind margin at 20 s: 6.3 against -9.2 (21 standard errors); every Waypoint baseline boat
+    # reaches its mark within 38 s (worst return 0.92 at 50 s, random's best -0.7, 11 standard errors)
+    cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=20.0),
+             "Waypoint": dict(episode_length=50.0, min_distance=20.0, max_distance=40.0)}
     for task, options in cases.items():
         core = make_episodes(task, **fast, **options)
         baseline = HeadingHold(core.names) if task == "Heading" else GuidancePolicy(core.names, core.period)
@@ -238,13 +245,22 @@ def test_baselines_beat_random_by_a_wide_margin():
 jax = pytest.importorskip("jax")
 
 
-def test_functional_env_is_the_numpy_env_traced():
+@pytest.fixture(scope="module")
+def functional():
+    """The hard configuration's Waypoint task with heading actions over 2 s (4 steps) as pure JAX functions,
+    and the jitted reset and step of 3 boats (:func:`vector_functions`: traced once for the tests here)."""
+    from sailsim.envs.functional import SailFuncEnv, vector_functions
+
+    func = SailFuncEnv("Waypoint", episode_length=2.0, action="heading", **HARD)
+    return (func, *vector_functions(func, 3))
+
+
+def test_functional_env_is_the_numpy_env_traced(functional):
     """Given the same draws, the JAX functional form steps the episodes of the NumPy core to 1e-9, noise,
-    gusts, servo and 4-DOF included, jitted and vmapped."""
+    gusts, servo and 4-DOF included, jitted and vmapped (through the vector step), to the truncation."""
+    from sailsim.envs.functional import VectorState
 
-    from sailsim.envs.functional import SailFuncEnv
-
-    func = SailFuncEnv("Waypoint", episode_length=3.0, action="heading", **HARD)
+    func, _, step = functional
     core = func.episodes
     rng = np.random.default_rng(0)
     draws = [draw(rng, core.draws) for _ in range(3)]
@@ -252,44 +268,40 @@ def test_functional_env_is_the_numpy_env_traced():
     numpy_state = core.start(u, seed)
     jnp = jax.numpy
     state = jax.jit(jax.vmap(lambda a, b: core.start(a[None], b[None])))(jnp.asarray(u), jnp.asarray(seed))
-
-    @jax.jit
-    @jax.vmap
-    def step(state, action):
-        new = func.transition(state, action)
-        return new, func.observation(new), func.reward(state, action, new)
-
+    state, key = VectorState(state, jnp.zeros(3, dtype=bool)), jax.random.PRNGKey(0)
     error = 0.0
     for _ in range(4):
         action = rng.uniform(-1, 1, (3, 1))
         new_numpy = core.step(numpy_state, action)
-        state, observation, reward = step(state, jnp.asarray(action))
+        state, observation, reward, terminated, truncated = step(state, jnp.asarray(action), key)
         error = max(error, np.abs(np.asarray(observation) - core.observe(new_numpy)).max(),
                     np.abs(np.asarray(reward) - core.reward(numpy_state, new_numpy)).max())
         numpy_state = new_numpy
-    assert error <= 1e-9
+        assert np.array_equal(truncated, core.truncated(numpy_state))
+    assert error <= 1e-9 and np.all(np.asarray(truncated)) and not np.any(np.asarray(terminated))
 
 
-def test_functional_vector_autoresets_on_the_next_step():
+def test_functional_vector_autoresets_on_the_next_step(functional):
     """vector_functions: Gymnasium's next-step autoreset; Gymnasium's FunctionalJaxEnv runs the FuncEnv."""
     from gymnasium.envs.functional_jax_env import FunctionalJaxEnv
 
-    from sailsim.envs.functional import SailFuncEnv, vector_functions
+    from sailsim.envs.functional import SailFuncEnv
 
-    func = SailFuncEnv("Heading", episode_length=1.0)
-    reset, step = vector_functions(func, 4)
+    func, reset, step = functional
     key = jax.random.PRNGKey(0)
     state, observation = reset(key)
-    action = jax.numpy.zeros((4, 2))
-    state, _, reward, terminated, truncated = step(state, action, key)
-    assert not np.any(truncated)
+    action = np.zeros((3, 1))
+    for _ in range(3):
+        state, _, reward, terminated, truncated = step(state, action, key)
+        assert not np.any(np.asarray(truncated))
     state, _, reward, terminated, truncated = step(state, action, key)
     assert np.all(np.asarray(truncated)) and not np.any(np.asarray(terminated))
     state, observation, reward, terminated, truncated = step(state, action, key)  # all start anew
-    assert np.all(np.asarray(reward) == 0.0) and not np.any(np.asarray(truncated | terminated))
+    assert np.all(np.asarray(reward) == 0.0) and not np.any(np.asarray(truncated) | np.asarray(terminated))
     assert np.allclose(np.asarray(observation)[:, func.episodes.names.index("time_left")], 1.0)
-    func.transform(jax.jit)
-    env = FunctionalJaxEnv(func)
+    single = SailFuncEnv("Heading", episode_length=1.0)
+    single.transform(jax.jit)
+    env = FunctionalJaxEnv(single)
     observation, _ = env.reset(seed=0)
     assert env.observation_space.contains(np.asarray(observation))
     assert np.isfinite(env.step(jax.numpy.array([0.3, -0.1]))[1])
