@@ -726,20 +726,9 @@ class _Compiled:
             except TraceError:
                 return None
             self.first = memo = (first, flat, tuple(structure))
-        values, key = list(memo[1]), [memo[2], len(args)]
+        values, key = list(memo[1]), [memo[2]]
         try:
-            for arg in args:  # _leaves(arg, values, key), its commonest leaves written out (once a call)
-                kind = type(arg)
-                if kind is float or kind is np.float64:
-                    values.append(float(arg))
-                    key.append("f")
-                elif kind is np.ndarray and arg.dtype.kind == "f":
-                    values.extend(arg.ravel().tolist())
-                    key.append((arg.shape, "f"))
-                elif arg is None:
-                    key.append(None)
-                else:
-                    _leaves(arg, values, key)
+            _leaves(args, values, key)
         except TraceError:
             return None
         key = tuple(key)
