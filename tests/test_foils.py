@@ -437,13 +437,20 @@ def test_a_table_sampled_from_11_reproduces_the_papers_polar_and_runs_on_every_e
     # on the paper model: tests/test_controller_interface.py, tests/test_jax_backend.py)
     paper = batched(cases["paper"], "numpy")
     np.testing.assert_allclose(paper.means["speed"][::2], speeds["paper"], rtol=2e-2)
+    tables = {}
     for backend in ("numpy", "jax"):
         if backend == "jax":
             pytest.importorskip("jax")
-        table = batched(cases["table"], backend)
+        tables[backend] = table = batched(cases["table"], backend)
         np.testing.assert_allclose(table.means["speed"], paper.means["speed"], rtol=5e-3)
         _close(table.states, paper.states, paper.state_names)
         _close(table.delta_s, paper.delta_s, ("delta_s",))
+    # one table for all boats: JAX looks its sail trim and rudder inverse up as NumPy does (the compiled
+    # run keeps the foils static), so the two engines agree to rounding, not only to the trim's tolerance
+    # (the search against the look-up: 6e-7 rad of sail angle)
+    for name in ("states", "delta_s", "delta_r"):
+        np.testing.assert_allclose(getattr(tables["jax"], name), getattr(tables["numpy"], name), rtol=0,
+                                   atol=1e-8 if name == "states" else 1e-9, err_msg=name)
 
 
 def test_the_steady_polar_with_stall_aware_foils():

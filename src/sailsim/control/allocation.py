@@ -37,7 +37,7 @@ from ..physics.coefficients import coefficients, lift_extremes, trim_angles, wit
 from ..physics.frames import Vector, namespace, vector, wrap_angle
 from ..physics.memo import by_identity
 
-__all__ = ["ALLOCATION_ITERATIONS", "lift_inverse", "rudder_allocation", "sail_angle", "search"]
+__all__ = ["ALLOCATION_ITERATIONS", "lift_inverse", "one_foil", "rudder_allocation", "sail_angle", "search"]
 
 #: Newton steps of the rudder allocation.
 ALLOCATION_ITERATIONS = 5
@@ -101,11 +101,11 @@ def rudder_allocation(u, speed, boat, rho_water, speed_floor):
     target = -boat.hull.J33 * u / (lam * rudder.r * xp.maximum(speed, speed_floor) ** 2)
     limit = boat.limits.delta_r_max
     low, high = lift_extremes(rudder)
-    low, high = xp.maximum(low, -limit), xp.minimum(high, limit)
-    if np.ndim(low) == 0 and np.ndim(high) == 0 and _one(rudder):
-        delta_r, saturated = _inverse_looked_up(target, rudder, float(low), float(high))
+    if isinstance(limit, (int, float)) and np.ndim(low) == 0 and np.ndim(high) == 0 and one_foil(rudder):
+        low, high = max(float(low), -limit), min(float(high), limit)
+        delta_r, saturated = _inverse_looked_up(target, rudder, low, high)
     else:
-        delta_r, saturated = lift_inverse(target, rudder, low, high)
+        delta_r, saturated = lift_inverse(target, rudder, xp.maximum(low, -limit), xp.minimum(high, limit))
     return delta_r, saturated | (xp.abs(delta_r) >= limit)
 
 
@@ -162,13 +162,14 @@ def sail_angle(v_as, sail, delta_s_max):
     ``[-delta_s_max, delta_s_max]``, any sail model (module docstring):
     looked up for one sail and one travel (fields of numbers and tuples), else searched."""
     v_as = vector(v_as)
-    if isinstance(delta_s_max, (int, float)) and _one(sail):
+    if isinstance(delta_s_max, (int, float)) and one_foil(sail):
         return _looked_up(v_as, sail, float(delta_s_max))
     return search(v_as, sail, delta_s_max)
 
 
-def _one(foil) -> bool:
-    """Whether ``foil``'s fields are plain numbers, strings and tuples: one foil for every boat, in NumPy."""
+def one_foil(foil) -> bool:
+    """Whether ``foil``'s fields (or another dataclass's) are plain numbers, strings and tuples: one foil
+    for every boat, in NumPy (with a travel of one number, its trim and lift inverse are looked up)."""
     plain = (int, float, str, tuple, type(None))
     return all(isinstance(getattr(foil, f.name), plain) for f in dataclasses.fields(foil))
 

@@ -43,6 +43,8 @@ import warnings
 
 import numpy as np
 
+from ..control.allocation import one_foil
+from ..params import Boat
 from .batch import BatchResult, _Engine, simulate_batch, stack_rows
 
 __all__ = ["simulate_batch_jax"]
@@ -72,12 +74,13 @@ def enable_cache(jax) -> None:
 _DATA = ("boat", "environment", "wind", "current", "controller", "actuators", "sensors")
 
 
-def _split(obj, leaves: list):
+def _split(obj, leaves: list, foils: bool = True):
     """The skeleton of ``obj`` (hashable), its numbers and arrays appended to ``leaves``.
 
     Floats and arrays are leaves, a tuple of numbers one array leaf; other tuples, dataclasses and
     objects with attributes (a controller) are walked; anything else (Python ints such as counts and
-    sample ratios, bools, strings, None, functions) is static, kept in the skeleton as is.
+    sample ratios, bools, strings, None, functions) is static, kept in the skeleton as is; so are a
+    boat's stall or table foils of plain numbers and its limits where ``foils`` (:func:`_looked_up`).
     """
     if isinstance(obj, (float, np.floating)) or hasattr(obj, "__array_namespace__"):
         leaves.append(obj)  # a number, a NumPy or JAX array
@@ -87,10 +90,25 @@ def _split(obj, leaves: list):
         leaves.append(np.asarray(obj, dtype=float))
         return None
     if isinstance(obj, tuple):
-        return type(obj), tuple(_split(x, leaves) for x in obj)
+        return type(obj), tuple(_split(x, leaves, foils) for x in obj)
     if dataclasses.is_dataclass(obj) or (hasattr(obj, "__dict__") and not callable(obj)):
-        return type(obj), tuple((name, _split(value, leaves)) for name, value in vars(obj).items())
+        kept = _looked_up(obj) if foils else ()
+        return type(obj), tuple((name, ("static", value) if name in kept else _split(value, leaves, foils))
+                                for name, value in vars(obj).items())
     return "static", obj
+
+
+def _looked_up(boat) -> tuple[str, ...]:
+    """The parts of ``boat`` (if it is a :class:`~sailsim.params.Boat`) that :func:`_split` keeps static:
+    its stall and table foils of plain numbers (one for all boats) and its limits (numbers too), so that
+    the sail's trim and the rudder's lift inverse are looked up in tables of those numbers
+    (:mod:`sailsim.control.allocation`: some 700 operations a step, where a traced foil's search records
+    some 20,000).  Another foil or travel compiles again."""
+    if not isinstance(boat, Boat) or not one_foil(boat.limits):
+        return ()
+    foils = tuple(name for name in ("sail", "rudder", "keel")
+                  if getattr(boat, name).model != "paper" and one_foil(getattr(boat, name)))
+    return (*foils, "limits") if foils else ()
 
 
 def _build(skeleton, leaves):
@@ -448,7 +466,8 @@ def simulate_batch_jax(model, boat, state0, *, dtype: str = "float64", vectorise
         raise ValueError("dtype 'float32' cannot run sensors: their noise is hashed in 64-bit integers "
                          "(use dtype 'float64')")
     leaves: list = []
-    skeleton = _split(tuple(getattr(engine, name) for name in _DATA), leaves)
+    # float32: the foils traced (the look-ups' tables are float64 NumPy arrays)
+    skeleton = _split(tuple(getattr(engine, name) for name in _DATA), leaves, dtype == "float64")
     static = tuple((name, value) for name, value in vars(engine).items() if name not in _DATA)
     if vectorise is None:
         vectorise = jax.default_backend() == "cpu" and engine.count * engine.n_steps >= VECTORISE_FROM
