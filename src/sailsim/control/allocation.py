@@ -37,7 +37,8 @@ from ..physics.coefficients import coefficients, lift_extremes, trim_angles, wit
 from ..physics.frames import Vector, namespace, vector, wrap_angle
 from ..physics.memo import by_identity
 
-__all__ = ["ALLOCATION_ITERATIONS", "lift_inverse", "one_foil", "rudder_allocation", "sail_angle", "search"]
+__all__ = ["ALLOCATION_ITERATIONS", "lift_inverse", "plain_fields", "rudder_allocation", "sail_angle",
+           "search"]
 
 #: Newton steps of the rudder allocation.
 ALLOCATION_ITERATIONS = 5
@@ -101,7 +102,8 @@ def rudder_allocation(u, speed, boat, rho_water, speed_floor):
     target = -boat.hull.J33 * u / (lam * rudder.r * xp.maximum(speed, speed_floor) ** 2)
     limit = boat.limits.delta_r_max
     low, high = lift_extremes(rudder)
-    if isinstance(limit, (int, float)) and np.ndim(low) == 0 and np.ndim(high) == 0 and one_foil(rudder):
+    one = isinstance(limit, (int, float)) and np.ndim(low) == 0 and np.ndim(high) == 0
+    if one and plain_fields(rudder):
         low, high = max(float(low), -limit), min(float(high), limit)
         delta_r, saturated = _inverse_looked_up(target, rudder, low, high)
     else:
@@ -162,16 +164,16 @@ def sail_angle(v_as, sail, delta_s_max):
     ``[-delta_s_max, delta_s_max]``, any sail model (module docstring):
     looked up for one sail and one travel (fields of numbers and tuples), else searched."""
     v_as = vector(v_as)
-    if isinstance(delta_s_max, (int, float)) and one_foil(sail):
+    if isinstance(delta_s_max, (int, float)) and plain_fields(sail):
         return _looked_up(v_as, sail, float(delta_s_max))
     return search(v_as, sail, delta_s_max)
 
 
-def one_foil(foil) -> bool:
-    """Whether ``foil``'s fields (or another dataclass's) are plain numbers, strings and tuples: one foil
-    for every boat, in NumPy (with a travel of one number, its trim and lift inverse are looked up)."""
+def plain_fields(part) -> bool:
+    """Whether the fields of ``part`` (a dataclass: a foil, the limits) are plain numbers, strings and
+    tuples: one for every boat, in NumPy (a foil's trim and lift inverse are then looked up)."""
     plain = (int, float, str, tuple, type(None))
-    return all(isinstance(getattr(foil, f.name), plain) for f in dataclasses.fields(foil))
+    return all(isinstance(getattr(part, f.name), plain) for f in dataclasses.fields(part))
 
 
 @by_identity(maxsize=16)

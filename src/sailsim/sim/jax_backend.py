@@ -43,7 +43,7 @@ import warnings
 
 import numpy as np
 
-from ..control.allocation import one_foil
+from ..control.allocation import plain_fields
 from ..params import Boat
 from .batch import BatchResult, _Engine, simulate_batch, stack_rows
 
@@ -80,7 +80,7 @@ def _split(obj, leaves: list, foils: bool = True):
     Floats and arrays are leaves, a tuple of numbers one array leaf; other tuples, dataclasses and
     objects with attributes (a controller) are walked; anything else (Python ints such as counts and
     sample ratios, bools, strings, None, functions) is static, kept in the skeleton as is; so are a
-    boat's stall or table foils of plain numbers and its limits where ``foils`` (:func:`_looked_up`).
+    boat's stall or table foils of plain numbers and its limits where ``foils`` (:func:`_static_parts`).
     """
     if isinstance(obj, (float, np.floating)) or hasattr(obj, "__array_namespace__"):
         leaves.append(obj)  # a number, a NumPy or JAX array
@@ -92,22 +92,22 @@ def _split(obj, leaves: list, foils: bool = True):
     if isinstance(obj, tuple):
         return type(obj), tuple(_split(x, leaves, foils) for x in obj)
     if dataclasses.is_dataclass(obj) or (hasattr(obj, "__dict__") and not callable(obj)):
-        kept = _looked_up(obj) if foils else ()
+        kept = _static_parts(obj) if foils else ()
         return type(obj), tuple((name, ("static", value) if name in kept else _split(value, leaves, foils))
                                 for name, value in vars(obj).items())
     return "static", obj
 
 
-def _looked_up(boat) -> tuple[str, ...]:
+def _static_parts(boat) -> tuple[str, ...]:
     """The parts of ``boat`` (if it is a :class:`~sailsim.params.Boat`) that :func:`_split` keeps static:
     its stall and table foils of plain numbers (one for all boats) and its limits (numbers too), so that
     the sail's trim and the rudder's lift inverse are looked up in tables of those numbers
     (:mod:`sailsim.control.allocation`: some 700 operations a step, where a traced foil's search records
     some 20,000).  Another foil or travel compiles again."""
-    if not isinstance(boat, Boat) or not one_foil(boat.limits):
+    if not isinstance(boat, Boat) or not plain_fields(boat.limits):
         return ()
     foils = tuple(name for name in ("sail", "rudder", "keel")
-                  if getattr(boat, name).model != "paper" and one_foil(getattr(boat, name)))
+                  if getattr(boat, name).model != "paper" and plain_fields(getattr(boat, name)))
     return (*foils, "limits") if foils else ()
 
 

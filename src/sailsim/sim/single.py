@@ -266,8 +266,8 @@ class Run:
                 if not np.all(np.isfinite(solver.y)):
                     self.success, self.message = False, f"the state became non-finite at t = {solver.t:.6g} s"
                     break
-                due = self.next_out
-                while due < len(self.times) and self.times[due] <= min(solver.t + 1e-12, horizon):
+                due, until = self.next_out, min(solver.t + 1e-12, horizon)
+                while due < len(self.times) and self.times[due] <= until:
                     due += 1
                 if due > self.next_out:  # the step's rows, its dense output evaluated at them in one call
                     states = solver.dense_output()(self.times[self.next_out:due])
