@@ -31,6 +31,11 @@ _HOMES = {
 }
 
 
+#: The names imported on first use and kept here (:func:`__getattr__`): copies, left out of the keys of
+#: stored JAX programs (:mod:`sailsim.sim.programs`).
+_MEMOS = tuple(_HOMES)
+
+
 def __getattr__(name: str):
     if name not in _HOMES:
         raise AttributeError(f"module 'sailsim' has no attribute {name!r}")

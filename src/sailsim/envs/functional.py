@@ -11,7 +11,8 @@ float64: given the same draws, an episode is the NumPy environment's to rounding
 JAX's generator (``rng`` keys), so a key and a NumPy seed give different episodes.
 
 :func:`vector_functions` gives the jitted ``reset`` and ``step`` of N boats (``jax.vmap`` of these) with
-Gymnasium's next-step autoreset, the form the benchmark and the training example use.
+Gymnasium's next-step autoreset, the form the benchmark and the training example use; their programs are
+kept between processes (:class:`sailsim.sim.programs.Program`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Any, NamedTuple
 from gymnasium.experimental.functional import FuncEnv
 
 from ..sim.jax_backend import _jax
+from ..sim.programs import Program, module_states
 from .gym_env import _spaces, make_episodes, tree_map
 
 __all__ = ["SailFuncEnv", "VectorState", "vector_functions"]
@@ -98,4 +100,6 @@ def vector_functions(func_env: SailFuncEnv, num_envs: int):
         rewards, ended, cut = jnp.where(done, 0.0, rewards), ended & ~done, cut & ~done
         return VectorState(new, ended | cut), observation(new), rewards, ended, cut
 
-    return jax.jit(reset), jax.jit(step)
+    # what the functions read: the environment, its class and the environments' modules (see Program)
+    parts = (__name__, type(func_env), func_env.episodes, num_envs, module_states("sailsim.envs"))
+    return Program(jax.jit(reset), (*parts, "reset")), Program(jax.jit(step), (*parts, "step"))

@@ -46,6 +46,7 @@ import numpy as np
 from ..control.allocation import plain_fields
 from ..params import Boat
 from .batch import BatchResult, _Engine, simulate_batch, stack_rows
+from .programs import Program
 
 __all__ = ["simulate_batch_jax"]
 
@@ -182,7 +183,8 @@ def _compiled(static: tuple, skeleton, vectorise: bool):
         return (history, engine.row(n_steps * dt, jnp.stack(columns, axis=1), hold), sums, failed, t_failed,
                 bad_time)
 
-    return jax.jit(_vectorised(jax, run) if vectorise else run)
+    return Program(jax.jit(_vectorised(jax, run) if vectorise else run),
+                   (__name__, static, skeleton, vectorise))
 
 
 def _columns(y) -> tuple:

@@ -25,6 +25,7 @@ import scipy.integrate
 
 from . import watch
 from .jax_backend import _build, _jax, _split
+from .programs import Program
 
 __all__ = ["RUNNING", "DONE", "TOO_SMALL", "NON_FINITE", "BUDGET", "BAD_COMMAND", "EVENT", "WATCHED",
            "CompiledSegments"]
@@ -222,4 +223,4 @@ def _compiled(static: tuple, skeleton, layout):
             lambda c: (c[0] < n_seg) & (c[4] == DONE), next_segment, carry)
         return y, hold, t, status, rows, j, bad, steps, loop.event(y)[0], watched, verdict, h, hr
 
-    return _jax().jit(run)
+    return Program(jax.jit(run), (__name__, static, skeleton, layout))

@@ -47,6 +47,8 @@ class _Var:
         self.name, self.kind = name, kind
 
 
+#: Caches and the state of a trace, left out of the keys of stored JAX programs (:mod:`sailsim.sim.programs`).
+_MEMOS = ("_TAPE", "_TABLES", "_TABLE_NAMES", "_FORMS", "_SEEN", "_NEGATED", "_SHARED")
 _TAPE: list = []  # the operations being recorded: (name, expression, names it reads)
 _TABLES: dict = {}  # the constant tables the recorded operations read, by name
 _TABLE_NAMES: dict = {}  # the same, name by table
@@ -712,6 +714,8 @@ class _Compiled:
     """A pure function compiled once per structure of its arguments (:func:`straight`); None where it
     cannot be (then or at a call whose numbers leave Python's float arithmetic).  Its first argument (the
     loop's hold, the same object for all the calls of a segment) is flattened once per object."""
+
+    _MEMOS = ("cache", "first")  # (sailsim.sim.programs)
 
     def __init__(self, function):
         self.function, self.cache = function, {}

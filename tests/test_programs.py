@@ -1,0 +1,150 @@
+"""Compiled runs kept between processes (:mod:`sailsim.sim.programs`): a stored program is loaded, not traced
+again, and gives the traced run's numbers bit for bit; its key is the same in another process and changes
+with what the program depends on; a program of code from outside sailsim is not stored."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sailsim.io import load_scenario
+from sailsim.sim import simulate
+
+jax = pytest.importorskip("jax")
+from sailsim.physics import coefficients  # noqa: E402
+from sailsim.sim import jax_backend, jax_single, programs  # noqa: E402
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+TRACED = "/jax/core/compile/jaxpr_trace_duration"
+
+
+@contextlib.contextmanager
+def traces():
+    """The names of the functions that JAX traces within the block."""
+    names = []
+
+    def listen(event, duration, fun_name=None, **_):
+        if event == TRACED:
+            names.append(fun_name)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield names
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def test_a_stored_run_is_loaded_not_traced_and_gives_the_traced_numbers(tmp_path, monkeypatch):
+    """Fig. 4 (5 s) on the compiled one-boat engine, with no program in memory (as in a new process):
+    the first run traces the integrator (``flat``: ``run`` in the export) and stores it; the next loads it
+    and traces only the call into it; both give the numbers of the plain jitted run (the store off) bit for
+    bit."""
+    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
+    scenario = dataclasses.replace(load_scenario(EXAMPLES / "step_response.toml"), t_final=5.0)
+    scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="jax"))
+
+    def fresh_run():
+        jax_single._compiled.cache_clear()
+        with traces() as names:
+            return simulate(scenario), names
+
+    stored, traced = fresh_run()
+    assert "flat" in traced and len(os.listdir(tmp_path)) == 1
+    loaded, traced_again = fresh_run()
+    assert traced_again == ["call"] and len(os.listdir(tmp_path)) == 1
+    monkeypatch.setenv("SAILSIM_PROGRAMS", "off")
+    plain, traced_plain = fresh_run()
+    assert "run" in traced_plain and plain.names == loaded.names
+    for name in plain.names:
+        assert np.array_equal(loaded[name], plain[name]) and np.array_equal(stored[name], plain[name]), name
+
+
+def toy(x, scale):
+    return {"sine": jax.numpy.sin(x) * scale, "pair": (x.sum(), scale)}
+
+
+def test_a_program_is_stored_only_when_its_parts_are_sailsims_or_numpys(tmp_path, monkeypatch):
+    """A toy program: stored with parts of NumPy's (the same outputs as the plain jit, one file per kind of
+    arguments: float64, float32); with a function of this test's module in its parts, not stored; traced
+    inside ``jax.vmap``, run as the plain jit, not stored."""
+    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
+    jitted = jax.jit(toy)
+    x = np.linspace(0.0, 1.0, 5)
+    program = programs.Program(jitted, ("toy", np.cos))
+    for array in (x, x.astype(np.float32)):
+        out, expected = program(array, 2.0), jitted(array, 2.0)
+        assert jax.tree_util.tree_structure(out) == jax.tree_util.tree_structure(expected)
+        for a, b in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(expected)):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert len(os.listdir(tmp_path)) == 2
+    assert np.array_equal(programs.Program(jitted, ("toy", toy))(x, 2.0)["sine"], expected_sine(x))
+    batched = jax.vmap(programs.Program(jitted, ("toy", np.sin)), in_axes=(0, None))(np.stack([x, x]), 2.0)
+    assert np.array_equal(batched["sine"][1], expected_sine(x)) and len(os.listdir(tmp_path)) == 2
+
+
+def expected_sine(x):
+    return np.asarray(jax.jit(toy)(x, 2.0)["sine"])
+
+
+def test_a_damaged_store_is_made_again(tmp_path, monkeypatch):
+    """A stored file cut short, or overwritten: the program is traced again, gives the same outputs and is
+    stored whole again."""
+    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
+    x = np.linspace(0.0, 1.0, 5)
+    first = programs.Program(jax.jit(toy), ("toy",))(x, 3.0)
+    (path,) = tmp_path.iterdir()
+    whole = path.read_bytes()
+    for damaged in (whole[: len(whole) // 2], b"x" * len(whole), whole[:-1] + bytes([whole[-1] ^ 1])):
+        path.write_bytes(damaged)
+        assert programs._load(jax, str(path)) is None
+        again = programs.Program(jax.jit(toy), ("toy",))(x, 3.0)
+        assert np.array_equal(again["sine"], first["sine"]) and programs._load(jax, str(path)) is not None
+
+
+STATE = """
+from sailsim.sim import programs
+print(programs._sailsim_state())
+for line in programs.attribute_digests():
+    print(*line)
+"""
+
+
+def test_the_key_is_another_process_s_and_changes_with_sailsim(tmp_path, monkeypatch):
+    """sailsim's state (its files and modules): the same digest in a new process that has loaded nothing
+    else (and hashes strings with another seed) and after runs have filled sailsim's caches; another digest
+    with a constant patched (the same once restored) or a foil model of sailsim's registered; none (Foreign)
+    with a module of the user's registered.  The files' digest changes with one byte of one file."""
+    before = programs._sailsim_state()
+    child = subprocess.run([sys.executable, "-c", STATE], capture_output=True, text=True, timeout=60,
+                           env={**os.environ, "PYTHONHASHSEED": "12345"}, check=True)
+    digest, *lines = child.stdout.split("\n")[:-1]
+    theirs, ours = {tuple(line.split()) for line in lines}, set(programs.attribute_digests())
+    assert sorted({line[:2] for line in ours ^ theirs}) == []  # the globals described differently
+    assert digest == before
+    simulate(dataclasses.replace(load_scenario(EXAMPLES / "step_response.toml"), t_final=2.0))
+    assert programs._sailsim_state() == before
+    monkeypatch.setattr(jax_backend, "VECTORISE_FROM", 5)
+    patched = programs._sailsim_state()
+    monkeypatch.undo()
+    assert patched != before and programs._sailsim_state() == before
+    monkeypatch.setitem(coefficients.MODELS, "paper-again", coefficients.paper)
+    assert programs._sailsim_state() != before
+    monkeypatch.setitem(coefficients.MODELS, "mine", types.ModuleType("my_foils"))
+    with pytest.raises(programs.Foreign):
+        programs._sailsim_state()
+    monkeypatch.undo()
+    copy = tmp_path / "sailsim"
+    shutil.copytree(programs.PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert programs._sources(str(copy)) == programs._sources()
+    kernel = copy / "physics" / "hull.py"
+    kernel.write_text(kernel.read_text() + "\n")
+    assert programs._sources.__wrapped__(str(copy)) != programs._sources()
