@@ -35,16 +35,19 @@ EXAMPLES = os.path.join(os.path.dirname(__file__), "..", "examples")
 LOOPBACK = "127.0.0.1"
 
 
-def serve(scenario, client, timeout: float = 120.0, **options):
+def serve(scenario, client, timeout: float = 120.0, clients: int = 1, **options):
     """Run a :class:`Server` for ``scenario`` on loopback with ``client(server)`` (a coroutine function,
-    started before the run so that it can connect; it sees its stream end when the server closes).
+    started before the run; the run starts once ``clients`` clients are connected to its streams, the
+    server having taken them; the client sees its stream end when the server closes).
     Returns ``(server, the client's result, the status lines)``."""
     reports = []
 
     async def run():
         async with Server(scenario, epoch=EPOCH, report=reports.append, **options) as server:
             task = asyncio.create_task(client(server))
-            await asyncio.sleep(0.1)
+            async with asyncio.timeout(30.0):  # the server's own sets: no time lost, whatever the load
+                while len(server._tcp_clients) + len(server._ws_clients) < clients and not task.done():
+                    await asyncio.sleep(0.001)
             await server.run()
         return server, await asyncio.wait_for(task, 30.0)
 
@@ -241,7 +244,7 @@ def test_hsc_headings_turn_the_boat_as_the_step_response():
     async def client(server):
         return await read_nmea(server, lambda t, m: [hsc] if m.sentence_type == "RMC" and t >= 50.0 else [])
 
-    server, sentences, reports = serve(case, client, nmea=[f"tcp://{LOOPBACK}:0"], speed=40.0)
+    server, sentences, reports = serve(case, client, nmea=[f"tcp://{LOOPBACK}:0"], speed=math.inf)
     first = server.received[0]
     assert first.kind == "heading" and first.values == (pytest.approx(math.pi / 4), 0.0)
     assert 50.0 < first.applied < 52.0 and all(r.source.startswith("tcp") for r in server.received)
@@ -335,7 +338,7 @@ def test_rudder_commands_give_the_turn_rate_expected():
             sender.close()
 
     server, sentences, _ = serve(
-        case, client, nmea=[f"tcp://{LOOPBACK}:0"], commands=f"udp://{LOOPBACK}:0", speed=20.0
+        case, client, nmea=[f"tcp://{LOOPBACK}:0"], commands=f"udp://{LOOPBACK}:0", speed=math.inf
     )
     first = server.received[0]
     assert first.kind == "angles" and first.values == (pytest.approx(-0.8), pytest.approx(angle))
@@ -362,13 +365,14 @@ def test_rudder_commands_give_the_turn_rate_expected():
 
 
 def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
-    """``sailsim serve ... --out DIR`` in its own process: a heading target, then rudder and sail angles
-    (over UDP), then silence (the scenario's controller steers again after --stale 2 s, and says so), then
-    SIGINT.  It stops cleanly (exit 0) and ``sailsim simulate DIR/scenario.toml`` gives the same
-    trajectory, row for row."""
+    """``sailsim serve ... --out DIR`` in its own process: a heading target, then (once the server says it
+    steers) rudder and sail angles (over UDP), then silence (the scenario's controller steers again after
+    --stale 2 s, and says so), then SIGINT.  It stops cleanly (exit 0) and ``sailsim simulate
+    DIR/scenario.toml`` gives the same trajectory, row for row.  Each step waits on the server's status
+    line of the one before, not on the clock: none is missed or merged, whatever the load."""
     scenario_file = tmp_path / "case.toml"
     scenario_file.write_text(
-        scenario_to_toml(step_scenario(times=(0.0,), headings=(math.pi / 2,), t_final=600.0))
+        scenario_to_toml(step_scenario(times=(0.0,), headings=(math.pi / 2,), t_final=1200.0))
     )
     out = tmp_path / "served"
 
@@ -384,7 +388,7 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
             "--commands",
             f"udp://{LOOPBACK}:0",
             "--speed",
-            "20",
+            "40",
             "--stale",
             "2",
             "--out",
@@ -396,12 +400,23 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
         assert "serving" in banner, banner
         tcp = int(banner.split("tcp://127.0.0.1:")[1].split(";")[0])
         udp = int(banner.split("commands udp://127.0.0.1:")[1].split(";")[0])
+        log = [banner]
+
+        async def status_lines():
+            while line := await process.stderr.readline():
+                log.append(line.decode())
+
+        def said(*texts):  # these status lines, in this order
+            lines = iter(log)
+            return all(any(text in line for line in lines) for text in texts)
+
+        logging = asyncio.create_task(status_lines())
         reader, writer = await asyncio.open_connection(LOOPBACK, tcp)
         sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        script = {
-            3: nmea.sentence("APHSC", "300.0", "T", "", "M"),
-            6: nmea.sentence("PSSMC", "-5.0", "-30.0"),
-        }
+        script = [  # (from this second of the stream, once the server has said this, send this)
+            (3, "serving", nmea.sentence("APHSC", "300.0", "T", "", "M")),
+            (6, "commands steer (a heading target", nmea.sentence("PSSMC", "-5.0", "-30.0")),
+        ]
         start = None
         while line := await asyncio.wait_for(reader.readline(), 60):
             message = pynmea2.parse(line.decode().strip(), check=True)
@@ -409,15 +424,16 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
                 stamp = datetime.combine(message.datestamp, message.timestamp)
                 start = start or stamp
                 second = round((stamp - start).total_seconds())
-                if second in script:
-                    sender.sendto(script.pop(second).encode(), (LOOPBACK, udp))
-                if second >= 12:
+                if script and second >= script[0][0] and said(script[0][1]):
+                    sender.sendto(script.pop(0)[2].encode(), (LOOPBACK, udp))
+                if not script and said("(rudder and sail angles", "the scenario's controller steers again"):
                     process.send_signal(signal.SIGINT)
                     break
         sender.close()
         writer.close()
-        stdout, stderr = await asyncio.wait_for(process.communicate(), 60)
-        return process.returncode, banner + stderr.decode(), stdout.decode()
+        ending = asyncio.gather(process.stdout.read(), logging, process.wait())
+        stdout, _, _ = await asyncio.wait_for(ending, 60)
+        return process.returncode, "".join(log), stdout.decode()
 
     code, log, stdout = asyncio.run(asyncio.wait_for(session(), 180))
     assert code == 0, log
@@ -429,7 +445,7 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
     served, again = (
         np.genfromtxt(path / "trajectory.csv", delimiter=",", names=True) for path in (out, replayed)
     )
-    assert served.dtype.names == again.dtype.names and len(served) == len(again) > 100
+    assert served.dtype.names == again.dtype.names and len(served) == len(again) > 80
     for name in served.dtype.names:
         np.testing.assert_array_equal(served[name][:-1], again[name][:-1], err_msg=name)
         np.testing.assert_allclose(served[name][-1], again[name][-1], rtol=1e-12, atol=1e-12, err_msg=name)
@@ -439,9 +455,11 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
 def test_hostile_input_is_counted_and_ignored():
     """Garbage, bad checksums, out-of-range angles, unknown sentences, oversize lines and a flood of
     datagrams on the UDP port, the same on a TCP stream, bad Signal K messages: each is counted under its
-    reason and ignored, the run goes on to its end, and a good command sent after all of it steers."""
+    reason and ignored, the run goes on to its end, and a good command sent after all of it steers.  The
+    run is at real time while the attack lasts (it all reaches a running server, whatever the load), then
+    unpaced to its end."""
     case = dataclasses.replace(
-        load_scenario(os.path.join(EXAMPLES, "beam_reach.toml")), t_final=8.0, output_dt=0.1
+        load_scenario(os.path.join(EXAMPLES, "beam_reach.toml")), t_final=10.0, output_dt=0.1
     )
     good = nmea.sentence("PSSMC", "5.0", "")
 
@@ -503,9 +521,15 @@ def test_hostile_input_is_counted_and_ignored():
                 await asyncio.wait_for(ws.recv(), 10)
         except Exception:
             pass
-        await asyncio.sleep(0.3)  # a second wall-clock: the buckets refill, then a fresh source steers
+        # then a fresh source steers: its command sent again until taken (while the flood fills the
+        # port's buffer, the system drops what comes)
         fresh = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        fresh.sendto(good.encode(), udp)
+        async with asyncio.timeout(30.0):
+            while not server.received or server.received[-1].kind != "angles":
+                fresh.sendto(good.encode(), udp)
+                await asyncio.sleep(0.02)
+        assert server.run_state.t < case.t_final - 1.0  # all of it while the run was running
+        server.pacer.speed = math.inf  # the rest of the run unpaced
         fresh.close()
         sender.close()
         while await asyncio.wait_for(reader.readline(), 30):
@@ -518,10 +542,11 @@ def test_hostile_input_is_counted_and_ignored():
         nmea=[f"tcp://{LOOPBACK}:0"],
         commands=f"udp://{LOOPBACK}:0",
         signalk=f"ws://{LOOPBACK}:0",
-        speed=4.0,
+        speed=1.0,
+        clients=0,
     )
     counts = server.intake.counts
-    assert server.run_state.success and server.run_state.t == pytest.approx(8.0)
+    assert server.run_state.success and server.run_state.t == pytest.approx(10.0)
     for reason, at_least in [
         ("garbage", 4),
         ("bad_checksum", 1),
