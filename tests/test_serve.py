@@ -1,6 +1,7 @@
 """sailsim serve end to end, on loopback sockets the system picks: real parsers as clients (pynmea2 for
 NMEA 0183, websockets for Signal K), closed loops over the wire, the replay of a recorded run with
-``sailsim simulate``, and hostile input.  Every wait has a timeout; runs are unpaced or fast."""
+``sailsim simulate``, and hostile input.  Every wait has a timeout and is for an event, not a fixed time;
+runs are unpaced or fast (paced only while a client needs the wall-clock time)."""
 
 from __future__ import annotations
 
