@@ -4,8 +4,9 @@ Same arguments, same :class:`~sailsim.sim.batch.BatchResult`, same kernels and e
 :func:`sailsim.sim.batch.simulate_batch`: the model's ``rhs`` runs under ``jax.numpy`` (the kernels
 take their namespace from their arrays), the steps in ``lax.scan``, the whole run in one ``jax.jit``,
 compiled once per configuration and shapes (the parameters are its arguments, see
-:func:`simulate_batch_jax`).  JAX is imported on the first call, which also switches JAX to float64
-(``jax_enable_x64``): the numbers are the NumPy engine's to rounding.
+:func:`simulate_batch_jax`; the traced program is kept between processes, :mod:`sailsim.sim.programs`).
+JAX is imported on the first call, which also switches JAX to float64 (``jax_enable_x64``): the numbers
+are the NumPy engine's to rounding.
 
 A controller must then be traceable: written with the array namespace of its observation (``t`` is a
 traced scalar, the observation's fields JAX arrays), its state a pytree of arrays.  A non-finite command

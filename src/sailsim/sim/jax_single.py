@@ -12,7 +12,8 @@ The call also takes the segment's sample (sensors, then the controller, as :clas
 does) and records the rows at the output times that fall in it.  The run's numbers (boat, environment,
 wind, current, the controller's and sensors' settings) are one packed argument, so a scenario of the same
 shape (model, controller and sensor kinds, number of output rows per segment) reuses the compiled code;
-JAX's persistent compilation cache (:func:`sailsim.sim.jax_backend.enable_cache`) keeps it between runs.
+JAX's persistent compilation cache (:func:`sailsim.sim.jax_backend.enable_cache`) keeps it between runs, and
+:mod:`sailsim.sim.programs` the traced program (a later process loads it instead of tracing the loop).
 """
 
 from __future__ import annotations
