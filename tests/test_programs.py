@@ -96,14 +96,16 @@ def expected_sine(x):
 
 
 def test_a_damaged_store_is_made_again(tmp_path, monkeypatch):
-    """A stored file cut short, or overwritten: the program is traced again, gives the same outputs and is
-    stored whole again."""
+    """A stored file cut short, overwritten, or with one bit flipped (which the program's deserialisation
+    would take): the program is traced again, gives the same outputs and is stored whole again."""
     monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
     x = np.linspace(0.0, 1.0, 5)
     first = programs.Program(jax.jit(toy), ("toy",))(x, 3.0)
     (path,) = tmp_path.iterdir()
     whole = path.read_bytes()
-    for damaged in (whole[: len(whole) // 2], b"x" * len(whole), whole[:-1] + bytes([whole[-1] ^ 1])):
+    middle = len(whole) // 2
+    flipped = whole[:middle] + bytes([whole[middle] ^ 4]) + whole[middle + 1:]  # loads, but not its checksum
+    for damaged in (whole[:middle], b"x" * len(whole), flipped):
         path.write_bytes(damaged)
         assert programs._load(jax, str(path)) is None
         again = programs.Program(jax.jit(toy), ("toy",))(x, 3.0)
