@@ -406,8 +406,9 @@ def _sailsim_state() -> str:
     return _STATE[1]
 
 
-#: This module's caches, left out of the key (as every sailsim module's and class's ``_MEMOS``).
-_MEMOS = ("_STATE",)
+#: This module's caches, left out of the key (as every sailsim module's and class's ``_MEMOS``), and where
+#: the package is (its files' contents are in the key, not the path of a checkout).
+_MEMOS = ("_STATE", "PACKAGE")
 
 #: The last :func:`_shallow` view (its objects held, so that none of their ids is reused) and its digest.
 _STATE: list = [(), ""]
@@ -441,8 +442,10 @@ def _version(package: str) -> str:
 
 
 @functools.cache
-def _sources(root: str = PACKAGE) -> str:
-    """A digest of every file under ``root`` (the package: its code and data), bytecode caches aside."""
+def _sources(root: str | None = None) -> str:
+    """A digest of every file under ``root`` (by default the package: its code and data), bytecode caches
+    aside."""
+    root = root or PACKAGE
     paths = []
     for directory, folders, files in os.walk(root):
         folders[:] = [f for f in folders if f != "__pycache__"]
