@@ -1,0 +1,113 @@
+"""The first compiled call in a new process, with sailsim's traced programs kept (:mod:`sailsim.sim.programs`)
+and without (``SAILSIM_PROGRAMS=off``, the baseline): ``python benchmarks/first_call.py``.
+
+Each case runs once in a process of its own to fill JAX's compilation cache and a program store of this
+run's (a temporary directory), then in new processes with the store on and off, alternately, three of
+each; a process times its first call only (sailsim and JAX imported before it).  Cases: Fig. 4 on the
+compiled one-boat engine (100 s), the 900 s mission of ``examples/upwind_beat.toml``, 1,000 boats of the
+Fig. 4 closed loop on the batched JAX engine (5 s, RK4 at 0.05 s, the controller sampled every step), and
+the reset and first step of the Heading environment's 64 boats (``vector_functions``).  Wall clock on a
+shared machine: the load average is printed at the start and the end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parent
+EXAMPLES = BENCHMARKS.parent / "examples"
+CASES = {
+    "fig4": "Fig. 4 closed loop, one boat, 100 s",
+    "mission": "the 900 s mission (upwind_beat.toml), one boat",
+    "batch": "Fig. 4 closed loop, 1,000 boats, batched JAX engine, 5 s",
+    "env": "Heading environment, 64 boats: reset and one step",
+}
+
+
+def first_call(case: str):
+    """The function whose first call a child process times."""
+    import jax
+
+    from sailsim.io import load_scenario
+    from sailsim.sim import jax_single, simulate
+
+    jax_single._jax()  # JAX imported and set up: its import (about 1.5 s here) is not the call's
+
+    def compiled(scenario):
+        return dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="jax"))
+
+    if case == "fig4":
+        scenario = compiled(load_scenario(EXAMPLES / "step_response.toml"))
+        return lambda: simulate(scenario)
+    if case == "mission":
+        scenario = compiled(dataclasses.replace(load_scenario(EXAMPLES / "upwind_beat.toml"), t_final=900.0))
+        return lambda: simulate(scenario)
+    if case == "batch":
+        sys.path.insert(0, str(BENCHMARKS))
+        from sailsim.control import scenario_controller
+        from sailsim.sim.jax_backend import simulate_batch_jax
+        from speed import fig4_batch
+
+        scenario, control, wind, state0, _ = fig4_batch(1000, 0.05, 5.0)
+        controller = scenario_controller(control, None, scenario.boat, scenario.environment)
+        return lambda: simulate_batch_jax("3dof", scenario.boat, state0, t_final=5.0, dt=0.05, wind=wind,
+                                          controller=controller)
+    from sailsim.envs.functional import SailFuncEnv, vector_functions
+
+    reset, step = vector_functions(SailFuncEnv("Heading"), 64)
+    key = jax.random.PRNGKey(0)
+
+    def reset_and_step():
+        state, _ = reset(key)
+        return jax.block_until_ready(step(state, jax.numpy.zeros((64, 2)), key))
+
+    return reset_and_step
+
+
+def child(case: str) -> None:
+    call = first_call(case)
+    started = time.perf_counter()
+    call()
+    print(time.perf_counter() - started)
+
+
+def timed(case: str, store: str) -> float:
+    """The first call's wall time (s) in a new process with ``SAILSIM_PROGRAMS=store``."""
+    done = subprocess.run([sys.executable, __file__, "--child", case], capture_output=True, text=True,
+                          check=True, env={**os.environ, "SAILSIM_PROGRAMS": store}, timeout=600)
+    return float(done.stdout.split()[-1])
+
+
+def main() -> None:
+    load = os.getloadavg()
+    rows = []
+    with tempfile.TemporaryDirectory() as store:
+        for case, title in CASES.items():
+            timed(case, store)  # fills JAX's cache and the store
+            kept, traced = [], []
+            for _ in range(3):
+                kept.append(timed(case, store))
+                traced.append(timed(case, "off"))
+            on, off = statistics.median(kept), statistics.median(traced)
+            rows.append((title, f"{on:.2f} s", f"{off:.2f} s", f"{off / on:.1f}x"))
+    print(f"load average {load[0]:.2f} at the start, {os.getloadavg()[0]:.2f} at the end, "
+          f"{os.cpu_count()} CPUs")
+    print("| first compiled call in a new process (median of 3) | programs kept | traced (store off) "
+          "| ratio |")
+    print("| --- | --- | --- | --- |")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--child"]:
+        child(sys.argv[2])
+    else:
+        main()
