@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import types
 from pathlib import Path
 
@@ -150,3 +151,18 @@ def test_the_key_is_another_process_s_and_changes_with_sailsim(tmp_path, monkeyp
     kernel = copy / "physics" / "hull.py"
     kernel.write_text(kernel.read_text() + "\n")
     assert programs._sources.__wrapped__(str(copy)) != programs._sources()
+
+
+def test_the_store_keeps_its_most_recently_used_programs(tmp_path, monkeypatch):
+    """With room for two programs, a third stored drops the one used least recently (one loaded since is
+    kept)."""
+    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
+    monkeypatch.setattr(programs, "MOST_PROGRAMS", 2)
+    x = np.linspace(0.0, 1.0, 3)
+    for scale in (1.0, 2.0):
+        programs.Program(jax.jit(toy), ("toy", scale))(x, scale)
+        time.sleep(0.01)  # distinct times of use
+    first, second = sorted(tmp_path.iterdir(), key=lambda path: path.stat().st_mtime)
+    programs.Program(jax.jit(toy), ("toy", 1.0))(x, 1.0)  # the first, loaded: used now
+    programs.Program(jax.jit(toy), ("toy", 3.0))(x, 3.0)
+    assert first.exists() and not second.exists() and len(list(tmp_path.iterdir())) == 2

@@ -24,12 +24,14 @@ arrays are split across several devices, and nothing is stored without the ``fla
 ``pip install 'sailsim[jax]'`` brings).
 
 The store is ``programs/`` in ``$SAILSIM_CACHE`` (or ``~/.cache/sailsim/jax``), or ``$SAILSIM_PROGRAMS``,
-one file per program; it may be deleted at any time.  ``SAILSIM_PROGRAMS=off`` turns it off.  Its files are
-loaded with ``pickle``: as with JAX's own cache, the directory must be the user's own.
+one file per program (the :data:`MOST_PROGRAMS` most recently used); it may be deleted at any time.
+``SAILSIM_PROGRAMS=off`` turns it off.  Its files are loaded with ``pickle``: as with JAX's own cache, the
+directory must be the user's own.
 """
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import functools
 import hashlib
@@ -54,6 +56,9 @@ VERSIONED = ("numpy", "scipy", "jax", "jaxlib")
 _UNTRACED = re.compile(r"cache|log|dump|explain|pprint|traceback|source_url")
 
 _FORMAT = b"sailsim-program-1\n"
+
+#: The most programs kept in the store (about 0.1 to 0.5 MB each): the least recently used go first.
+MOST_PROGRAMS = 1000
 
 #: The sailsim package's directory.
 PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -159,9 +164,12 @@ def _load(jax, path):
         if head != _FORMAT or hashlib.sha256(payload).digest() != digest:
             return None
         serialized, out_tree = pickle.loads(payload)
-        return jax.export.deserialize(bytearray(serialized)), out_tree
+        loaded = jax.export.deserialize(bytearray(serialized)), out_tree
     except Exception:  # noqa: BLE001 - any damage: the program is made again
         return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # used now: the last to go (_prune)
+    return loaded
 
 
 def _save(path, serialized, out_tree) -> None:
@@ -173,8 +181,19 @@ def _save(path, serialized, out_tree) -> None:
         with os.fdopen(handle, "wb") as file:
             file.write(_FORMAT + hashlib.sha256(payload).digest() + payload)
         os.replace(temporary, path)
+        _prune(os.path.dirname(path))
     except (OSError, pickle.PicklingError, TypeError, AttributeError):
         pass
+
+
+def _prune(directory: str) -> None:
+    """The store cut to its :data:`MOST_PROGRAMS` most recently used programs."""
+    programs = [entry for entry in os.scandir(directory) if entry.name.endswith(".jaxprog")]
+    if len(programs) > MOST_PROGRAMS:
+        programs.sort(key=lambda entry: entry.stat().st_mtime)
+        for entry in programs[:len(programs) - MOST_PROGRAMS]:
+            with contextlib.suppress(OSError):
+                os.remove(entry.path)
 
 
 # ------------------------------------------------------------------------------------------ the key
