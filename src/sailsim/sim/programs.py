@@ -47,7 +47,8 @@ import types
 
 import numpy as np
 
-__all__ = ["Program", "store_directory"]
+__all__ = ["Program", "store_directory", "describe", "Foreign", "module_states", "attribute_digests",
+           "MOST_PROGRAMS", "UNTRACED", "VERSIONED"]
 
 #: Packages outside the standard library whose code a stored program may use: their versions are in the key.
 VERSIONED = ("numpy", "scipy", "jax", "jaxlib")
