@@ -24,7 +24,7 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 TRIM_THRESHOLD, MMAP_THRESHOLD = 256 << 20, 32 << 20
 
 _outcome: list[bool] = []  # once tried, whether mallopt took the thresholds
-_MEMOS = ("_outcome",)  # (not a setting of a stored JAX program's, sailsim.sim.programs)
+_MEMOS = ("_outcome",)  # a memo: left out of the keys of stored JAX programs (sailsim.sim.programs)
 
 
 def keep_freed_memory() -> bool:
