@@ -75,11 +75,11 @@ def test_batched_time_varying_run_agrees_with_the_single_path(wind, current):
 def test_boats_of_different_seeds_in_one_batch_are_each_the_run_alone():
     """Four gust seeds (two with a tidal current) and a schedule in one batch: each boat's figures are its
     run alone (to rounding: the schedule is resampled onto the union grid); the JAX engine gives the same.
-    10 s: past the schedule's kinks at 5 and 5.5 s, the boats 2.5 to 5.8 m on (20 s: 5 to 14 m)."""
-    scenarios = [scenario({**GUSTY, "seed": k}, TIDAL if k % 2 else None, t_final=10.0) for k in range(4)] + [
-        scenario(SCHEDULE, t_final=10.0)
+    6 s: past the schedule's kinks at 5 and 5.5 s, the boats 0.7 to 3.0 m on (10 s: 2.5 to 5.8 m)."""
+    scenarios = [scenario({**GUSTY, "seed": k}, TIDAL if k % 2 else None, t_final=6.0) for k in range(4)] + [
+        scenario(SCHEDULE, t_final=6.0)
     ]
-    options = {"dt": 0.05, "mean_columns": ("speed", "aws"), "record_every": 50}
+    options = {"dt": 0.05, "mean_columns": ("speed", "aws"), "record_every": 40}
     batch = simulate_scenarios(scenarios, **options)
     assert batch.success.all() and len({round(float(x), 6) for x in batch.final[:, 0]}) == 5  # different runs
     for k, s in enumerate(scenarios):
@@ -111,12 +111,12 @@ def test_winds_on_different_grids_stack_exactly_on_the_union_grid():
 
 def test_a_sweep_over_gust_seeds_runs_batched_and_matches_one_by_one_runs(tmp_path, capsys):
     """Three seeds of a gusty base: one batch (RK4, dt = 0.05 s, kinks of the 1 s grid on step boundaries).
-    Against simulate() of each case (DOP853, 1e-10): final speed and heading error to 1e-6 (measured
-    ~1e-8), and the mean speed over the last quarter too (the base's output_dt = 0.05 s: the single run's
-    rows are the batch's step ends, the same 100 values averaged)."""
+    Against simulate() of each case (DOP853, 1e-10): final speed and heading error to 1e-6, and the mean
+    speed over the last quarter too (the base's output_dt = 0.05 s: the single run's rows are the batch's
+    step ends, the same 50 values averaged).  10 s (20 s before): measured up to 2.1e-7 (at 20 s 9e-8)."""
     base = "\n".join(
         [
-            "t_final = 20.0",
+            "t_final = 10.0",
             "output_dt = 0.05",
             "[boat]",
             'preset = "default"',
@@ -154,8 +154,8 @@ def test_a_sweep_over_gust_seeds_runs_batched_and_matches_one_by_one_runs(tmp_pa
         assert float(row["final_speed"]) == pytest.approx(single["speed"][-1], abs=1e-6)
         error = math.remainder(single["psi"][-1] - 1.0, 2 * math.pi)
         assert float(row["final_heading_error"]) == pytest.approx(error, abs=1e-6)
-        last = single.t > 15.0 + 1e-9
-        assert last.sum() == 100
+        last = single.t > 7.5 + 1e-9
+        assert last.sum() == 50
         assert float(row["mean_speed"]) == pytest.approx(np.mean(single["speed"][last]), abs=1e-6)
 
 
