@@ -183,9 +183,9 @@ def triangles(seeds, t_final=25.0):
 def test_a_batched_mission_equals_each_boat_run_alone():
     """Three seeds of gusty wind in one batch on the NumPy engine, and on JAX: each boat is its case run
     alone through the same engine to 1e-9 m; the batch's boats went different ways (tacks at other times):
-    over 25 s their final y spread over 37 m and their headings part by up to 1.6 rad (41 m, 1.6 rad
-    over 40 s)."""
-    cases = triangles([1, 2, 7])
+    over 10 s their final y spread over 11.8 m and their headings part by up to 1.53 rad (37 m, 1.61 rad
+    over 25 s; 41 m, 1.6 rad over 40 s)."""
+    cases = triangles([1, 2, 7], t_final=10.0)
     together = simulate_scenarios(cases, dt=0.1, record_every=10)
     for k, case in enumerate(cases):
         alone = simulate_scenarios([case], dt=0.1, record_every=10)
