@@ -198,17 +198,18 @@ def test_a_batched_mission_equals_each_boat_run_alone():
 
 
 def test_a_batched_mission_sails_as_the_scipy_run():
-    """A beat to a mark 50 m upwind then a reach to a second one, the heading controller at 10 Hz: batched
+    """A beat to a mark 30 m upwind then a reach to a second one, the heading controller at 10 Hz: batched
     (RK4 at 0.1 s) and on scipy (RK45, the paper's tolerances), the same marks, reached within a few
-    seconds of each other, and the same number of tacks.  150 s: both reach the second mark at 140 s."""
-    case = scenario_from_dict({"boat": {"preset": "default"}, "t_final": 150.0, "wind": {"speed": 5.0},
+    seconds of each other, and the same number of tacks.  100 s: both tack at 14.5, 41.5 and 63.5 s and
+    reach the marks at 68 and 90 s (the course of 50 m legs, corridor 15 m, took 150 s: 4 tacks)."""
+    case = scenario_from_dict({"boat": {"preset": "default"}, "t_final": 100.0, "wind": {"speed": 5.0},
                                "initial": {"psi": 0.8, "u": 1.0}, "control": {"sampling": 10.0},
-                               "mission": {"waypoints": [[50.0, 0.0], [50.0, 50.0]], "corridor": 15.0}})
+                               "mission": {"waypoints": [[30.0, 0.0], [30.0, 30.0]], "corridor": 10.0}})
     scipy = mission_summary(simulate(case))
     batch = simulate_scenarios([case], dt=0.1, record_every=5).trajectory(0)
     batch = mission_summary(dataclasses.replace(batch, scenario=case))
     assert scipy.completed and batch.completed and len(scipy.tacks) >= 2
-    np.testing.assert_allclose(batch.mark_times, scipy.mark_times, atol=3.0)
+    np.testing.assert_allclose(batch.mark_times, scipy.mark_times, atol=2.0)
     assert len(batch.tacks) == len(scipy.tacks)
 
 
