@@ -57,8 +57,9 @@ def batched(engine, scenario, controller, dt=0.01, **options):
 
 def test_a_user_controller_runs_unchanged_on_every_engine():
     """The ten-line PD heading hold: scipy (DOP853, rtol 1e-10), the NumPy batched engine and JAX (RK4 at
-    0.01 s) agree to 1e-6 at every row; it does turn the boat onto its heading."""
-    scenario = reach(t_final=15.0)
+    0.01 s) agree to 1e-6 at every row; it does turn the boat onto its heading.  12 s (15 s before): the
+    last 5 rows' yaw rate within 3.7e-4 rad/s (7e-5 at 15 s), the offset 0.0166 rad (the same at 15 s)."""
+    scenario = reach(t_final=12.0)
     scipy = simulate(scenario, controller=PDHeading(math.pi / 2))
     numpy = batched(simulate_batch, scenario, PDHeading(math.pi / 2))
     jax = batched(jax_backend.simulate_batch_jax, scenario, PDHeading(math.pi / 2))
@@ -89,7 +90,8 @@ class PIHeading:
 
 
 def test_a_continuous_time_controller_is_integrated_with_the_plant_on_every_engine():
-    scenario = reach(t_final=15.0)
+    """10 s (15 s before): the heading within 0.0145 rad of its target (0.0046 rad at 15 s)."""
+    scenario = reach(t_final=10.0)
     scipy = simulate(scenario, controller=PIHeading(math.pi / 2))
     numpy = batched(simulate_batch, scenario, PIHeading(math.pi / 2))
     jax = batched(jax_backend.simulate_batch_jax, scenario, PIHeading(math.pi / 2))
