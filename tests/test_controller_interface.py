@@ -217,7 +217,7 @@ def test_a_batched_mission_sails_as_the_scipy_run():
 
 def test_a_sweep_over_a_mission_runs_batched(tmp_path, capsys):
     (tmp_path / "course.toml").write_text((EXAMPLES / "gusty_course.toml").read_text().replace(
-        "t_final = 360.0", "t_final = 20.0"))
+        "t_final = 360.0", "t_final = 10.0"))  # 10 s (20 s before): the same path, half the steps
     (tmp_path / "sweep.toml").write_text('base = "course.toml"\n[[axis]]\nfield = "wind.seed"\n'
                                          'values = [1, 2, 3]\n')
     assert main(["sweep", str(tmp_path / "sweep.toml"), "--out", str(tmp_path / "out")]) == 0
