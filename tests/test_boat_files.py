@@ -11,6 +11,7 @@ import pytest
 
 from sailsim import DEFAULT_BOAT, InputError, load_boat, load_scenario, scenario_from_dict
 from sailsim.cli import main
+from sailsim.cli import polar as polar_command
 from sailsim.io import boat_to_toml, preset_table
 from sailsim.params import Environment, SixDof
 from sailsim.presets import complete_six_dof
@@ -42,12 +43,14 @@ def bigger_sail_full_file() -> str:
     )
 
 
-def test_based_boat_gives_the_polar_of_the_full_file_with_that_number_changed(tmp_path):
+def test_based_boat_gives_the_polar_of_the_full_file_with_that_number_changed(tmp_path, monkeypatch):
     based = write(tmp_path, "based.toml", BIGGER_SAIL)
     full = write(tmp_path, "full.toml", bigger_sail_full_file())
     assert load_boat(based) == load_boat(full)
     assert load_boat(based).sail == dataclasses.replace(DEFAULT_BOAT.sail, area=0.767)
     # the steady-state polar: both methods take the boat that `--boat` reads, and this one needs no runs
+    # the figure is not compared (tests/test_polar_methods.py checks the command writes it): 3 savefigs less
+    monkeypatch.setattr(polar_command, "plot_polar", lambda polar, path, *args, **kwargs: path)
     grid = ["--method", "equilibrium", "--tws", "5", "--twa-step-deg", "45", "--sail-step-deg", "30"]
     for name in ("based", "full", "default"):
         boat = [] if name == "default" else ["--boat", str(tmp_path / f"{name}.toml")]

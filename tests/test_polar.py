@@ -211,6 +211,10 @@ def test_polar_command_rejects_bad_values_with_status_2(tmp_path, argv, capsys):
 def test_reproduce_writes_every_file_and_the_summary(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(reproduce_command, "TWA_STEP_DEG", 90.0)  # a coarse grid keeps the test short
     monkeypatch.setattr(reproduce_command, "SAIL_STEP_DEG", 45.0)
+    # runs of 12 s, not 30: the files and the summary are what is checked (0.6 s less); the polar is the
+    # same, 0 and 1.62 m/s to 1.63 at 30 s at 90 deg, 1.78 at 180 deg
+    monkeypatch.setattr(reproduce_command, "PolarOptions",
+                        lambda: PolarOptions(t_final=12.0, window=3.0))
     out = tmp_path / "out"
     assert main(["reproduce", "--out", str(out), "--workers", "1"]) == 0
     for name in (
@@ -224,3 +228,4 @@ def test_reproduce_writes_every_file_and_the_summary(tmp_path, monkeypatch, caps
         assert (out / name).stat().st_size > 0
     summary = (out / "summary.md").read_text()
     assert "best speed" in summary and "overshoot" in summary and "settling time" in summary
+    assert "Each run: 12 s" in summary  # the options the polar ran with

@@ -16,11 +16,12 @@ TWS, TWA, SAILS = [3.0, 6.0], np.radians([45.0, 90.0, 150.0]), np.radians([15.0,
 
 
 def test_equilibrium_polar_agrees_with_the_simulated_polar_within_2_percent():
-    """Same boat, wind speeds, angles and sail grid; the simulated runs last 60 s with the disturbance
+    """Same boat, wind speeds, angles and sail grid; the simulated runs last 50 s with the disturbance
     estimate on (k4 = 0.2), so that they settle on the reference heading (with the paper's k4 = 0 the boat
     sails a few degrees off it, and the speed of the angle it sails, not of the one asked).  Where both
-    polars have the point, the speeds agree within 2 %; the refined sail angle only adds speed."""
-    options = dataclasses.replace(PolarOptions(), t_final=60.0, window=15.0, k4=0.2, workers=1)
+    polars have the point, the speeds agree within 2 % (0.44 % at most at 50 s, 0.21 % at 60 s, 0.96 % at
+    40 s, 1.97 % at 30 s); the refined sail angle only adds speed."""
+    options = dataclasses.replace(PolarOptions(), t_final=50.0, window=12.5, k4=0.2, workers=1)
     simulated = speed_polar(DEFAULT_BOAT, TWS, TWA, SAILS, options=options)
     steady = steady_polar(DEFAULT_BOAT, TWS, TWA, sail_angles=SAILS, zooms=0)
     both = (simulated["sailable"] > 0) & steady.sailable.ravel()
