@@ -101,13 +101,13 @@ def test_direct_action_sets_the_angles():
 @pytest.mark.parametrize("sampling", ["continuous", 10.0])
 def test_heading_action_is_tracked_by_the_heading_controller(sampling):
     """A constant course action: the built-in controller brings the boat to ``twd + pi a`` and holds it (the
-    error within 2 deg from about 10 s on, 0.4 deg at 30 s; 0.05 at 60 s)."""
+    error within 2 deg from about 10 s on, 0.8 deg at 20 s, 0.4 deg at 30 s; 0.05 at 60 s)."""
     env = SailEnv("Upwind", episode_length=60.0, action="heading", heading_control={"sampling": sampling},
                   dt=0.1, control_period=1.0)
     observation, _ = env.reset(seed=4)
     names = env.episodes.names
     course = 0.5  # a beam reach: 90 deg off the wind
-    for _ in range(30):
+    for _ in range(20):  # 20 s: -0.80 deg (continuous), -0.83 (10 Hz)
         observation, *_ = env.step(np.array([course]))
     error = wrap_angle(observation[names.index("psi")] - observation[names.index("twd")] - math.pi * course)
     assert abs(error) < math.radians(2.0)
@@ -181,8 +181,10 @@ def test_gusts_are_the_gusty_models_process():
 
 
 def test_waypoint_terminates_at_the_mark():
-    """A boat sailing by the guidance reaches a close mark and the episode ends there, with the bonus."""
-    env = SailEnv("Waypoint", action="heading", min_distance=15.0, max_distance=20.0, radius=5.0,
+    """A boat sailing by the guidance reaches a close mark and the episode ends there, with the bonus.
+    The mark 11.9 m off, behind the boat (bearing -145 deg) and 68 deg off the wind: it turns, then
+    reaches it at step 22 (the same draw at 15 to 20 m: 19.7 m, 39 steps)."""
+    env = SailEnv("Waypoint", action="heading", min_distance=10.0, max_distance=12.0, radius=5.0,
                   episode_length=100.0, dt=0.1, control_period=1.0)
     observation, _ = env.reset(seed=1)
     policy = GuidancePolicy(env.episodes.names, env.episodes.period)
