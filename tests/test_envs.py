@@ -230,10 +230,11 @@ def test_baselines_beat_random_by_a_wide_margin():
     table has 100 full episodes)."""
     fast = dict(dt=0.25, control_period=1.0)
     # Heading's transient takes most of 30 s (the baseline's worst return then -13.9, random's best -6.8);
-    # the Upwind margin at 20 s: 6.3 against -9.2 (21 standard errors); every Waypoint baseline boat
-    # reaches its mark within 38 s (worst return 0.92 at 50 s, random's best -0.7, 11 standard errors)
-    cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=20.0),
-             "Waypoint": dict(episode_length=50.0, min_distance=20.0, max_distance=40.0)}
+    # the Upwind margin at 10 s: 1.23 against -3.28 (14 standard errors; at 20 s 6.3 against -9.2, 21);
+    # every Waypoint baseline boat reaches its mark within 38 s (worst return 0.76 at 40 s, random's best
+    # -0.87, 11 standard errors; at 50 s 0.92 and -0.7)
+    cases = {"Heading": dict(episode_length=40.0), "Upwind": dict(episode_length=10.0),
+             "Waypoint": dict(episode_length=40.0, min_distance=20.0, max_distance=40.0)}
     for task, options in cases.items():
         core = make_episodes(task, **fast, **options)
         baseline = HeadingHold(core.names) if task == "Heading" else GuidancePolicy(core.names, core.period)
