@@ -166,3 +166,17 @@ def test_the_store_keeps_its_most_recently_used_programs(tmp_path, monkeypatch):
     programs.Program(jax.jit(toy), ("toy", 1.0))(x, 1.0)  # the first, loaded: used now
     programs.Program(jax.jit(toy), ("toy", 3.0))(x, 3.0)
     assert first.exists() and not second.exists() and len(list(tmp_path.iterdir())) == 2
+
+
+def test_a_store_that_cannot_be_written_leaves_nothing_and_runs(tmp_path, monkeypatch):
+    """The store's file not put in place (a full disk, say): the program runs all the same, with the plain
+    jit's outputs, and no part-written file is left in the store."""
+    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
+
+    def full(*args):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(programs.os, "replace", full)
+    x = np.linspace(0.0, 1.0, 4)
+    out = programs.Program(jax.jit(toy), ("toy", "full"))(x, 1.5)
+    assert np.array_equal(out["sine"], jax.jit(toy)(x, 1.5)["sine"]) and list(tmp_path.iterdir()) == []

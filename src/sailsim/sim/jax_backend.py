@@ -39,7 +39,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import warnings
 
 import numpy as np
@@ -47,7 +46,7 @@ import numpy as np
 from ..control.allocation import plain_fields
 from ..params import Boat
 from .batch import BatchResult, _Engine, simulate_batch, stack_rows
-from .programs import Program
+from .programs import Program, cache_directory
 
 __all__ = ["simulate_batch_jax"]
 
@@ -67,8 +66,7 @@ def enable_cache(jax) -> None:
     given a cache directory already): a compiled run is compiled once per machine, not once per process."""
     if jax.config.jax_compilation_cache_dir:
         return
-    default = os.path.join(os.path.expanduser("~"), ".cache", "sailsim", "jax")
-    jax.config.update("jax_compilation_cache_dir", os.environ.get("SAILSIM_CACHE", default))
+    jax.config.update("jax_compilation_cache_dir", cache_directory())
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 

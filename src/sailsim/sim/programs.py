@@ -47,8 +47,8 @@ import types
 
 import numpy as np
 
-__all__ = ["Program", "store_directory", "describe", "Foreign", "module_states", "attribute_digests",
-           "MOST_PROGRAMS", "UNTRACED", "VERSIONED"]
+__all__ = ["Program", "cache_directory", "store_directory", "describe", "Foreign", "module_states",
+           "attribute_digests", "MOST_PROGRAMS", "UNTRACED", "VERSIONED"]
 
 #: Packages outside the standard library whose code a stored program may use: their versions are in the key.
 VERSIONED = ("numpy", "scipy", "jax", "jaxlib")
@@ -70,14 +70,19 @@ class Foreign(Exception):
     the standard library, or not to be found under its name)."""
 
 
+def cache_directory() -> str:
+    """sailsim's JAX cache: ``$SAILSIM_CACHE``, else ``~/.cache/sailsim/jax``."""
+    default = os.path.join(os.path.expanduser("~"), ".cache", "sailsim", "jax")
+    return os.environ.get("SAILSIM_CACHE") or default
+
+
 def store_directory() -> str | None:
-    """Where programs are stored (``$SAILSIM_PROGRAMS``, else ``programs`` in ``$SAILSIM_CACHE`` or
-    ``~/.cache/sailsim/jax``), or None when storing is off (``SAILSIM_PROGRAMS=off``, or no flatbuffers)."""
+    """Where programs are stored (``$SAILSIM_PROGRAMS``, else ``programs`` in :func:`cache_directory`), or
+    None when storing is off (``SAILSIM_PROGRAMS=off``, or no flatbuffers)."""
     chosen = os.environ.get("SAILSIM_PROGRAMS", "")
     if chosen.lower() == "off" or importlib.util.find_spec("flatbuffers") is None:  # jax.export needs it
         return None
-    default = os.path.join(os.path.expanduser("~"), ".cache", "sailsim", "jax")
-    return chosen or os.path.join(os.environ.get("SAILSIM_CACHE") or default, "programs")
+    return chosen or os.path.join(cache_directory(), "programs")
 
 
 class Program:
@@ -179,9 +184,13 @@ def _save(path, serialized, out_tree) -> None:
         payload = pickle.dumps((bytes(serialized), out_tree))
         os.makedirs(os.path.dirname(path), exist_ok=True)
         handle, temporary = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".part")
-        with os.fdopen(handle, "wb") as file:
-            file.write(_FORMAT + hashlib.sha256(payload).digest() + payload)
-        os.replace(temporary, path)
+        try:
+            with os.fdopen(handle, "wb") as file:
+                file.write(_FORMAT + hashlib.sha256(payload).digest() + payload)
+            os.replace(temporary, path)
+        finally:
+            with contextlib.suppress(OSError):
+                os.remove(temporary)  # a write cut short (a full disk): no part left behind
         _prune(os.path.dirname(path))
     except (OSError, pickle.PicklingError, TypeError, AttributeError):
         pass
