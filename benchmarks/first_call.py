@@ -4,7 +4,8 @@ and without (``SAILSIM_PROGRAMS=off``, the baseline): ``python benchmarks/first_
 Each case runs once in a process of its own to fill JAX's compilation cache and a program store of this
 run's (a temporary directory), then in new processes with the store on and off, alternately, three of
 each; a process times its first call only (sailsim and JAX imported before it).  Cases: Fig. 4 on the
-compiled one-boat engine (100 s), the 900 s mission of ``examples/upwind_beat.toml``, 1,000 boats of the
+compiled one-boat engine (100 s), the same with a controller class of the user's own (this script's
+:class:`HoldHeading`), the 900 s mission of ``examples/upwind_beat.toml``, 1,000 boats of the
 Fig. 4 closed loop on the batched JAX engine (5 s, RK4 at 0.05 s, the controller sampled every step), and
 the reset and first step of the Heading environment's 64 boats (``vector_functions``).  Wall clock on a
 shared machine: the load average is printed at the start and the end.
@@ -25,10 +26,30 @@ BENCHMARKS = Path(__file__).resolve().parent
 EXAMPLES = BENCHMARKS.parent / "examples"
 CASES = {
     "fig4": "Fig. 4 closed loop, one boat, 100 s",
+    "user": "the same, with a controller class of the user's",
     "mission": "the 900 s mission (upwind_beat.toml), one boat",
     "batch": "Fig. 4 closed loop, 1,000 boats, batched JAX engine, 5 s",
     "env": "Heading environment, 64 boats: reset and one step",
 }
+
+
+class HoldHeading:
+    """A user's controller: a PD heading hold at 10 Hz (rad, rad/s), the sail at -0.8 rad."""
+
+    period = 0.1
+
+    def __init__(self, psi_ref: float, kp: float = 1.5, kd: float = 0.5):
+        self.psi_ref, self.kp, self.kd = psi_ref, kp, kd
+
+    def init(self, observation):
+        return None
+
+    def step(self, state, t, observation):
+        from sailsim.control import Command
+        from sailsim.physics.frames import wrap_angle
+
+        error = wrap_angle(observation.psi - self.psi_ref)
+        return state, Command(-0.8, self.kp * error + self.kd * observation.r)
 
 
 def first_call(case: str):
@@ -46,6 +67,9 @@ def first_call(case: str):
     if case == "fig4":
         scenario = compiled(load_scenario(EXAMPLES / "step_response.toml"))
         return lambda: simulate(scenario)
+    if case == "user":
+        scenario = compiled(load_scenario(EXAMPLES / "step_response.toml"))
+        return lambda: simulate(scenario, controller=HoldHeading(0.3))
     if case == "mission":
         scenario = compiled(dataclasses.replace(load_scenario(EXAMPLES / "upwind_beat.toml"), t_final=900.0))
         return lambda: simulate(scenario)

@@ -1,11 +1,14 @@
 """Compiled runs kept between processes (:mod:`sailsim.sim.programs`): a stored program is loaded, not traced
 again, and gives the traced run's numbers bit for bit; its key is the same in another process and changes
-with what the program depends on; a program of code from outside sailsim is not stored."""
+with what the program depends on, the user's own code included; a program of what the key cannot vouch
+for is not stored."""
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import fractions
+import hashlib
 import os
 import shutil
 import subprocess
@@ -17,7 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sailsim.control import Command
 from sailsim.io import load_scenario
+from sailsim.physics.frames import wrap_angle
 from sailsim.sim import simulate
 
 jax = pytest.importorskip("jax")
@@ -69,14 +74,57 @@ def test_a_stored_run_is_loaded_not_traced_and_gives_the_traced_numbers(tmp_path
         assert np.array_equal(loaded[name], plain[name]) and np.array_equal(stored[name], plain[name]), name
 
 
+class HoldHeading:
+    """A user's PD heading hold at 10 Hz, written against the observation's array namespace."""
+
+    period = 0.1
+
+    def __init__(self, psi_ref, kp=1.5):
+        self.psi_ref, self.kp = psi_ref, kp
+
+    def init(self, observation):
+        return None
+
+    def step(self, state, t, observation):
+        error = wrap_angle(observation.psi - self.psi_ref)
+        return state, Command(-0.8, self.kp * error + 0.5 * observation.r)
+
+
+def test_a_run_of_the_users_controller_is_stored_and_loaded_too(tmp_path, monkeypatch):
+    """The user's controller class on the compiled one-boat engine (5 s), no program in memory: the first
+    run traces and stores, the next loads it (traces only the call); the same numbers bit for bit."""
+    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
+    scenario = dataclasses.replace(load_scenario(EXAMPLES / "step_response.toml"), t_final=5.0)
+    scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="jax"))
+
+    def fresh_run():
+        jax_single._compiled.cache_clear()
+        with traces() as names:
+            return simulate(scenario, controller=HoldHeading(0.3)), names
+
+    stored, traced = fresh_run()
+    assert "flat" in traced and len(os.listdir(tmp_path)) == 1
+    loaded, traced_again = fresh_run()
+    assert traced_again == ["call"] and len(os.listdir(tmp_path)) == 1
+    for name in stored.names:
+        assert np.array_equal(loaded[name], stored[name]), name
+
+
 def toy(x, scale):
     return {"sine": jax.numpy.sin(x) * scale, "pair": (x.sum(), scale)}
 
 
-def test_a_program_is_stored_only_when_its_parts_are_sailsims_or_numpys(tmp_path, monkeypatch):
+def reads_a_module(x, scale):
+    return toy(x, helpers.scale)
+
+
+helpers = types.ModuleType("helpers")  # a module of the user's: its code is not in the key
+
+
+def test_a_program_is_stored_unless_its_parts_hold_what_the_key_cannot_vouch_for(tmp_path, monkeypatch):
     """A toy program: stored with parts of NumPy's (the same outputs as the plain jit, one file per kind of
-    arguments: float64, float32); with a function of this test's module in its parts, not stored; traced
-    inside ``jax.vmap``, run as the plain jit, not stored."""
+    arguments: float64, float32) or with a function of this test's module; not stored with a function
+    that reads a module of the user's; traced inside ``jax.vmap``, run as the plain jit, not stored."""
     monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
     jitted = jax.jit(toy)
     x = np.linspace(0.0, 1.0, 5)
@@ -88,8 +136,80 @@ def test_a_program_is_stored_only_when_its_parts_are_sailsims_or_numpys(tmp_path
             assert a.dtype == b.dtype and np.array_equal(a, b)
     assert len(os.listdir(tmp_path)) == 2
     assert np.array_equal(programs.Program(jitted, ("toy", toy))(x, 2.0)["sine"], expected_sine(x))
+    assert len(os.listdir(tmp_path)) == 3
+    assert np.array_equal(programs.Program(jitted, ("toy", reads_a_module))(x, 2.0)["sine"], expected_sine(x))
     batched = jax.vmap(programs.Program(jitted, ("toy", np.sin)), in_axes=(0, None))(np.stack([x, x]), 2.0)
-    assert np.array_equal(batched["sine"][1], expected_sine(x)) and len(os.listdir(tmp_path)) == 2
+    assert np.array_equal(batched["sine"][1], expected_sine(x)) and len(os.listdir(tmp_path)) == 3
+
+
+MINE = """
+import numpy as np
+from sailsim.control import Command
+
+GAIN = 1.5
+
+
+def rudder(error, rate):
+    return np.clip(GAIN * error + 0.5 * rate, -0.6, 0.6)
+
+
+class Base:
+    delta_s = -0.8
+
+    def sail(self):
+        return self.delta_s
+
+
+class Hold(Base):
+    period = 0.1
+
+    def __init__(self, psi_ref):
+        self.psi_ref = psi_ref
+
+    def init(self, observation):
+        return None
+
+    def step(self, state, t, observation):
+        return state, Command(self.sail(), rudder(observation.psi - self.psi_ref, observation.r))
+"""
+
+OTHER_PROCESS = """
+import hashlib, sys
+sys.path.insert(0, sys.argv[1])
+import my_controller
+from sailsim.sim import programs
+print(hashlib.sha256(repr(programs.describe(my_controller.Hold(0.3))).encode()).hexdigest())
+"""
+
+
+def test_the_users_code_is_known_by_its_contents(tmp_path, monkeypatch):
+    """A controller of the user's module (an object of a class whose method calls a function of the
+    module, which reads a global): the same description in another process (with another string hash
+    seed), another with the global, the base class's attribute, a method or the object's field changed;
+    Foreign where it reads a module of the user's, an object of the standard library's (whose value is not
+    seen) or NumPy's random generator."""
+    (tmp_path / "my_controller.py").write_text(MINE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import my_controller
+
+    def digest(obj):
+        return hashlib.sha256(repr(programs.describe(obj)).encode()).hexdigest()
+
+    before = digest(my_controller.Hold(0.3))
+    child = subprocess.run([sys.executable, "-c", OTHER_PROCESS, str(tmp_path)], capture_output=True,
+                           text=True, timeout=60, env={**os.environ, "PYTHONHASHSEED": "4321"}, check=True)
+    assert child.stdout.strip() == before
+    assert digest(my_controller.Hold(0.4)) != before
+    for target, name, value in ((my_controller, "GAIN", 1.6), (my_controller.Base, "delta_s", -0.7),
+                                (my_controller.Base, "sail", lambda self: -0.8)):
+        monkeypatch.setattr(target, name, value)
+        assert digest(my_controller.Hold(0.3)) != before, name
+        monkeypatch.undo()
+        assert digest(my_controller.Hold(0.3)) == before, name
+    for value in (types.ModuleType("helpers"), fractions.Fraction(3, 2), np.random.default_rng(1)):
+        monkeypatch.setattr(my_controller, "GAIN", value)
+        with pytest.raises(programs.Foreign):
+            programs.describe(my_controller.Hold(0.3))
 
 
 def expected_sine(x):

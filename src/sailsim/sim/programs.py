@@ -17,11 +17,15 @@ The key holds everything the traced program can depend on:
 - the versions of Python, NumPy, SciPy, JAX and jaxlib, JAX's configuration, ``XLA_FLAGS`` and the
   default backend.
 
-Code from anywhere else (a controller class of the user's own, a wind given as a function of theirs, a foil
-model registered from their module) can change with none of this changing: a program that holds any, or
-while sailsim holds any, is not stored, and is traced in each process as before.  Nor are runs whose
-arrays are split across several devices, and nothing is stored without the ``flatbuffers`` package (which
-``pip install 'sailsim[jax]'`` brings).
+Code of the user's own (a controller class, a wind given as a function, a kernel patched in) is in the key by
+its contents: a function by its bytecode, constants, defaults, closure and the globals it names, a class
+by its bases and attributes, an object by its class and fields, each described in turn.  JAX's functions
+are pure (what they read at trace time is what the program is made of), so an edit of any of these gives
+another key.  What the key cannot vouch for makes a program that is not stored, traced in each process as
+before: a module of the user's (a foil model registered from one, or named by their code), a class or
+object of compiled code from outside NumPy, SciPy and JAX, an object of the standard library's that their
+code reads (its value is not seen).  Nor are runs whose arrays are split across several devices stored,
+and nothing is without the ``flatbuffers`` package (which ``pip install 'sailsim[jax]'`` brings).
 
 The store is ``programs/`` in ``$SAILSIM_CACHE`` (or ``~/.cache/sailsim/jax``), or ``$SAILSIM_PROGRAMS``,
 one file per program (the :data:`MOST_PROGRAMS` most recently used); it may be deleted at any time.
@@ -66,8 +70,9 @@ PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 class Foreign(Exception):
-    """A value whose code or contents the key cannot vouch for (from outside sailsim, NumPy, SciPy, JAX or
-    the standard library, or not to be found under its name)."""
+    """A value whose code or contents the key cannot vouch for (a module of the user's, compiled code from
+    outside sailsim, NumPy, SciPy, JAX and the standard library, a sailsim class not found under its name,
+    an object of the standard library's read by the user's code)."""
 
 
 def cache_directory() -> str:
@@ -216,6 +221,28 @@ def _allowed(module: str | None) -> bool:
     return top in ("sailsim", *VERSIONED) or top in sys.stdlib_module_names
 
 
+#: CPython's flag of a class made at run time (a ``class`` statement), not one of compiled code's.
+_HEAP_TYPE = 1 << 9
+
+
+def _python_class(cls) -> bool:
+    """Whether ``cls`` is a class statement's, in Python source (``__main__``, or a module of a ``.py``
+    file): all that it holds is in its attributes and its objects' fields."""
+    module = sys.modules.get(cls.__module__)
+    path = getattr(module, "__file__", None)
+    return bool(cls.__flags__ & _HEAP_TYPE) and (
+        cls.__module__ == "__main__" or isinstance(path, str) and path.endswith(".py"))
+
+
+def _names_read(code) -> set:
+    """The names that ``code`` and the code nested in it look up (globals, attributes)."""
+    names = set(code.co_names)
+    for constant in code.co_consts:
+        if isinstance(constant, types.CodeType):
+            names |= _names_read(constant)
+    return names
+
+
 def describe(obj, imported: bool = False):
     """A plain, repr-stable description of ``obj``: equal descriptions, equal values (numbers exactly, arrays
     by their bytes, functions and classes by where they are defined, local functions by their code too);
@@ -233,6 +260,13 @@ _SLOTS = (types.WrapperDescriptorType, types.MethodDescriptorType, types.ClassMe
 class _Describer:
     def __init__(self, imported):
         self.imported, self.seen = imported, set()  # imported: the global whose own name may be foreign
+        self.own = 0  # how deep in the user's code the description is
+
+    def versioned(self, obj) -> bool:
+        """Whether ``obj`` is ``imported`` (a sailsim global) from an installed package of another name,
+        known by its name and version."""
+        module = getattr(obj, "__module__", None) or getattr(obj, "__name__", "")
+        return obj is self.imported and bool(_version(module.partition(".")[0]))
 
     def named(self, obj):
         """A class or function by ``(module, qualified name)``, found under that name."""
@@ -240,7 +274,7 @@ class _Describer:
         if not isinstance(module, str) or not isinstance(qualname, str) or "<" in qualname:
             raise Foreign(obj)
         if not _allowed(module):
-            if obj is not self.imported:
+            if not self.versioned(obj):
                 raise Foreign(obj)
             return module, qualname, _version(module.partition(".")[0])
         if module.startswith("sailsim"):  # the one in the files, not a class made at run time
@@ -255,6 +289,36 @@ class _Describer:
         """A function's code: its bytecode, names and constants (nested code too)."""
         return (code.co_code.hex(), code.co_names, code.co_varnames, code.co_freevars, code.co_cellvars,
                 tuple(self.code(c) if isinstance(c, types.CodeType) else self.of(c) for c in code.co_consts))
+
+    def kind(self, cls):
+        """A class by its name where it is in the packages the key knows, else by its contents."""
+        return self.named(cls) if _allowed(cls.__module__) or self.versioned(cls) else self.of(cls)
+
+    def own_function(self, function):
+        """A function of the user's: its code, defaults, closure and the globals it names."""
+        of, found = self.of, function.__globals__
+        self.own += 1
+        try:
+            return ("own function", function.__module__, function.__qualname__, self.code(function.__code__),
+                    of(function.__defaults__), of(function.__kwdefaults__),
+                    of([cell.cell_contents for cell in function.__closure__ or ()]),
+                    tuple((name, of(found[name])) for name in sorted(_names_read(function.__code__))
+                          if name in found))
+        finally:
+            self.own -= 1
+
+    def own_class(self, cls):
+        """A class of the user's: its metaclass, bases and attributes (methods by their code)."""
+        if not _python_class(cls):
+            raise Foreign(cls)
+        self.own += 1
+        try:
+            members = vars(cls)
+            return ("own class", cls.__module__, cls.__qualname__, self.of(type(cls)),
+                    tuple(map(self.of, cls.__bases__)),
+                    tuple((name, self.of(members[name])) for name in sorted(members) if name not in _HIDDEN))
+        finally:
+            self.own -= 1
 
     def of(self, obj):
         if obj is None or isinstance(obj, (bool, int, float, complex, str, bytes)):
@@ -283,18 +347,18 @@ class _Describer:
         if isinstance(obj, enum.Enum):  # a constant, of any package (gymnasium's AutoresetMode)
             kind = type(obj)
             return "enum", kind.__module__, kind.__qualname__, _version(kind.__module__.partition(".")[0]), \
-                obj.name
+                obj.name, of(obj.value)
         if isinstance(obj, tuple):
-            return "tuple", self.named(type(obj)), tuple(map(of, obj))
+            return "tuple", self.kind(type(obj)), tuple(map(of, obj))
         if isinstance(obj, list):
             return "list", tuple(map(of, obj))
         if isinstance(obj, (set, frozenset)):
             return "set", tuple(sorted(map(of, obj), key=repr))
         if isinstance(obj, dict):
             items = sorted(((of(k), of(v)) for k, v in obj.items()), key=repr)
-            return "dict", self.named(type(obj)), tuple(items)
+            return "dict", self.kind(type(obj)), tuple(items)
         if isinstance(obj, types.ModuleType):
-            if not _allowed(obj.__name__) and obj is not self.imported:
+            if not _allowed(obj.__name__) and not self.versioned(obj):
                 raise Foreign(obj)
             return "module", obj.__name__, _version(obj.__name__.partition(".")[0])
         if isinstance(obj, functools.partial):
@@ -313,7 +377,7 @@ class _Describer:
         if isinstance(obj, types.FunctionType):
             module, qualname = obj.__module__ or "", obj.__qualname__
             if not (_allowed(module) or module.startswith("namedtuple_")):  # namedtuple's own __new__
-                return "function", *self.named(obj)
+                return ("function", *self.named(obj)) if self.versioned(obj) else self.own_function(obj)
             if "<" not in qualname:  # in the files under its name (a decorator's closure holds a memo)
                 return "function", module, qualname, of(obj.__defaults__), of(obj.__kwdefaults__)
             # a local function (a closure, or what dataclass and namedtuple write): its code and closure too
@@ -321,20 +385,26 @@ class _Describer:
                     of(obj.__kwdefaults__), of([cell.cell_contents for cell in obj.__closure__ or ()]))
         if not isinstance(obj, type) and callable(obj) and hasattr(obj, "__wrapped__"):  # functools.cache
             return "wrapped", type(obj).__module__, type(obj).__qualname__, of(obj.__wrapped__)
+        if isinstance(obj, type) and not (_allowed(obj.__module__) or self.versioned(obj)):
+            return self.own_class(obj)
         if isinstance(obj, type) or callable(obj) and hasattr(obj, "__qualname__"):
             return ("named", *self.named(obj))  # a class, a builtin, a ufunc, a jax.numpy function
         if isinstance(obj, re.Pattern):
             return "pattern", obj.pattern, obj.flags
         module, qualname = type(obj).__module__, type(obj).__qualname__
-        if module.startswith("sailsim"):  # a dataclass, a controller: its fields
-            self.named(type(obj))
+        own = not module.startswith("sailsim")
+        if not own or not _allowed(module) and _python_class(type(obj)):  # a dataclass, a controller
             slots = [name for cls in type(obj).__mro__ for name in getattr(cls, "__slots__", ())]
             fields = {name: getattr(obj, name) for name in slots if hasattr(obj, name)}
             fields.update(getattr(obj, "__dict__", {}))
             for memo in getattr(type(obj), "_MEMOS", ()):
                 fields.pop(memo, None)
-            return "object", module, qualname, of(fields)
-        if module.partition(".")[0] in sys.stdlib_module_names or obj is self.imported:
+            self.own += own
+            try:
+                return "object", self.named(type(obj)) if not own else of(type(obj)), of(fields)
+            finally:
+                self.own -= own
+        if not self.own and (module.partition(".")[0] in sys.stdlib_module_names or obj is self.imported):
             return "opaque", module, qualname  # a lock, a logger, a sentinel: nothing a traced program reads
         raise Foreign(obj)
 
@@ -343,7 +413,8 @@ _HIDDEN = frozenset({"__builtins__", "__cached__", "__doc__", "__file__", "__loa
                      "__package__", "__path__", "__annotations__", "__dict__", "__weakref__", "__module__",
                      "__qualname__", "__firstlineno__", "__static_attributes__", "__dataclass_fields__",
                      "__dataclass_params__", "__match_args__", "__orig_bases__", "__parameters__",
-                     "__slotnames__", "__warningregistry__"})  # (copyreg, warnings: notes made at run time)
+                     "__slotnames__", "__warningregistry__", "_abc_impl"})
+# (copyreg, warnings: notes made at run time; abc: its cache of subclass checks)
 
 
 #: sailsim's modules whose code no stored program runs (the command line, the server, the plots, the
