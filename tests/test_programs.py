@@ -143,14 +143,28 @@ def test_a_program_is_stored_unless_its_parts_hold_what_the_key_cannot_vouch_for
 
 
 MINE = """
+import dataclasses
+from typing import NamedTuple
+
 import numpy as np
 from sailsim.control import Command
+from sailsim.control.interface import Controller
 
 GAIN = 1.5
 
 
-def rudder(error, rate):
-    return np.clip(GAIN * error + 0.5 * rate, -0.6, 0.6)
+@dataclasses.dataclass(frozen=True)
+class Gains:
+    kd: float = 0.5
+    limits: tuple = dataclasses.field(default_factory=lambda: (-0.6, 0.6))
+
+
+class Memory(NamedTuple):
+    error: float = 0.0
+
+
+def rudder(error, rate, gains):
+    return np.clip(GAIN * error + gains.kd * rate, *gains.limits)
 
 
 class Base:
@@ -160,17 +174,18 @@ class Base:
         return self.delta_s
 
 
-class Hold(Base):
+class Hold(Base, Controller):
     period = 0.1
 
-    def __init__(self, psi_ref):
-        self.psi_ref = psi_ref
+    def __init__(self, psi_ref, gains=Gains()):
+        self.psi_ref, self.gains = psi_ref, gains
 
     def init(self, observation):
-        return None
+        return Memory()
 
     def step(self, state, t, observation):
-        return state, Command(self.sail(), rudder(observation.psi - self.psi_ref, observation.r))
+        error = observation.psi - self.psi_ref
+        return Memory(error), Command(self.sail(), rudder(error, observation.r, self.gains))
 """
 
 OTHER_PROCESS = """
@@ -183,9 +198,10 @@ print(hashlib.sha256(repr(programs.describe(my_controller.Hold(0.3))).encode()).
 
 
 def test_the_users_code_is_known_by_its_contents(tmp_path, monkeypatch):
-    """A controller of the user's module (an object of a class whose method calls a function of the
-    module, which reads a global): the same description in another process (with another string hash
-    seed), another with the global, the base class's attribute, a method or the object's field changed;
+    """A controller of the user's module (an object of a class of sailsim's protocol and a base of the
+    module, whose method calls a function of the module, which reads a global; a dataclass field, a named
+    tuple state): the same description in another process (with another string hash seed), another with
+    the global, the base class's attribute, a method or a field of the object or of its dataclass changed;
     Foreign where it reads a module of the user's, an object of the standard library's (whose value is not
     seen) or NumPy's random generator."""
     (tmp_path / "my_controller.py").write_text(MINE)
@@ -200,6 +216,7 @@ def test_the_users_code_is_known_by_its_contents(tmp_path, monkeypatch):
                            text=True, timeout=60, env={**os.environ, "PYTHONHASHSEED": "4321"}, check=True)
     assert child.stdout.strip() == before
     assert digest(my_controller.Hold(0.4)) != before
+    assert digest(my_controller.Hold(0.3, my_controller.Gains(kd=0.6))) != before
     for target, name, value in ((my_controller, "GAIN", 1.6), (my_controller.Base, "delta_s", -0.7),
                                 (my_controller.Base, "sail", lambda self: -0.8)):
         monkeypatch.setattr(target, name, value)

@@ -35,6 +35,7 @@ directory must be the user's own.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import enum
 import functools
@@ -404,9 +405,22 @@ class _Describer:
                 return "object", self.named(type(obj)) if not own else of(type(obj)), of(fields)
             finally:
                 self.own -= own
-        if not self.own and (module.partition(".")[0] in sys.stdlib_module_names or obj is self.imported):
-            return "opaque", module, qualname  # a lock, a logger, a sentinel: nothing a traced program reads
+        if isinstance(obj, _FIELD):
+            return "field", of(obj.__reduce__()[1])  # a named tuple's field: its index and docstring
+        if (module.partition(".")[0] in sys.stdlib_module_names or obj is self.imported) and (
+                not self.own or _module_global(obj, module)):
+            # a lock, a logger, a sentinel (the user's code may hold only a module's own, as dataclasses')
+            return "opaque", module, qualname
         raise Foreign(obj)
+
+
+#: The class of a named tuple's fields (``collections``' own, in C).
+_FIELD = type(collections.namedtuple("_", "x").x)
+
+
+def _module_global(obj, module: str) -> bool:
+    """Whether ``obj`` is one of the globals of the module ``module`` (a sentinel such as ``MISSING``)."""
+    return any(value is obj for value in vars(sys.modules.get(module, types.ModuleType(module))).values())
 
 
 _HIDDEN = frozenset({"__builtins__", "__cached__", "__doc__", "__file__", "__loader__", "__spec__",
