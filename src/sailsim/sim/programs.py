@@ -246,11 +246,13 @@ def _names_read(code) -> set:
 
 def describe(obj, imported: bool = False):
     """A plain, repr-stable description of ``obj``: equal descriptions, equal values (numbers exactly, arrays
-    by their bytes, functions and classes by where they are defined, local functions by their code too);
-    :class:`Foreign` for what it cannot vouch for.  ``imported``: ``obj`` is a sailsim module's global or
-    a class attribute there, which may be a module, class or function of another package that sailsim
-    imports (gymnasium's ``FuncEnv``, say): then known by its name and its package's version (but not such
-    a thing inside it: a module of the user's registered as a foil model is Foreign)."""
+    by their bytes, functions and classes of sailsim and of the versioned packages by where they are
+    defined, local functions by their code too, the user's own functions, classes and objects by their
+    contents); :class:`Foreign` for what it cannot vouch for.  ``imported``: ``obj`` is a sailsim module's
+    global or a class attribute there, which may be a module, class or function of another installed
+    package that sailsim imports (gymnasium's ``FuncEnv``, say): then known by its name and its package's
+    version (but not such a thing inside it: a module of the user's registered as a foil model is
+    Foreign)."""
     return _Describer(obj if imported else None).of(obj)
 
 
