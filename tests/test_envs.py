@@ -5,6 +5,7 @@ the baselines against a random policy.  Episodes are short (a few seconds of sai
 from __future__ import annotations
 
 import math
+import os
 import warnings
 
 import numpy as np
@@ -284,11 +285,17 @@ def test_functional_env_is_the_numpy_env_traced(functional):
     assert error <= 1e-9 and np.all(np.asarray(truncated)) and not np.any(np.asarray(terminated))
 
 
-def test_functional_vector_autoresets_on_the_next_step(functional):
-    """vector_functions: Gymnasium's next-step autoreset; Gymnasium's FunctionalJaxEnv runs the FuncEnv."""
+def test_functional_vector_autoresets_on_the_next_step(functional, monkeypatch):
+    """vector_functions: Gymnasium's next-step autoreset.  Gymnasium's FunctionalJaxEnv runs the FuncEnv
+    (``transform(jax.jit)``), twice: the second environment (no program in memory, as in a new process)
+    loads every function's program from the default store (whatever the first found there: it stores what
+    it does not find), traces only the calls into them, and gives the same observations, reward and flags
+    bit for bit."""
     from gymnasium.envs.functional_jax_env import FunctionalJaxEnv
 
     from sailsim.envs.functional import SailFuncEnv
+    from sailsim.sim.programs import cache_directory
+    from test_programs import traces
 
     func, reset, step = functional
     key = jax.random.PRNGKey(0)
@@ -302,9 +309,23 @@ def test_functional_vector_autoresets_on_the_next_step(functional):
     state, observation, reward, terminated, truncated = step(state, action, key)  # all start anew
     assert np.all(np.asarray(reward) == 0.0) and not np.any(np.asarray(truncated) | np.asarray(terminated))
     assert np.allclose(np.asarray(observation)[:, func.episodes.names.index("time_left")], 1.0)
-    single = SailFuncEnv("Heading", episode_length=1.0)
-    single.transform(jax.jit)
-    env = FunctionalJaxEnv(single)
-    observation, _ = env.reset(seed=0)
-    assert env.observation_space.contains(np.asarray(observation))
-    assert np.isfinite(env.step(jax.numpy.array([0.3, -0.1]))[1])
+    monkeypatch.setenv("SAILSIM_PROGRAMS", os.path.join(cache_directory(), "programs"))
+
+    def reset_and_step():
+        single = SailFuncEnv("Heading", episode_length=1.0)
+        single.transform(jax.jit)
+        env = FunctionalJaxEnv(single)
+        with traces() as names:
+            observation, _ = env.reset(seed=0)
+            stepped = env.step(jax.numpy.array([0.3, -0.1]))[:4]
+        assert env.observation_space.contains(np.asarray(observation)) and np.isfinite(stepped[1])
+        return [np.asarray(value) for value in (observation, *stepped)], names
+
+    first, _ = reset_and_step()
+    again, traced = reset_and_step()
+    # initial, observation and state_info at the reset; transition, reward and terminal at the step (the
+    # observation's program is the reset's)
+    assert traced == ["call"] * 6, traced
+    for a, b in zip(first, again):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+

@@ -5,7 +5,8 @@
 one environment: ``initial(rng)``, ``transition(state, action, rng)``, ``observation``, ``reward``,
 ``terminal`` (and :meth:`SailFuncEnv.truncated`), pure functions of an explicit state (an
 :class:`sailsim.envs.episodes.EpisodeState` of one boat) on which ``jax.jit`` and ``jax.vmap`` apply;
-Gymnasium's ``FunctionalJaxEnv`` wraps it as a ``gymnasium.Env``.  They run the code of the NumPy
+Gymnasium's ``FunctionalJaxEnv`` wraps it as a ``gymnasium.Env`` (``transform(jax.jit)`` first: the jitted
+functions' programs are kept between processes).  They run the code of the NumPy
 environments (:class:`sailsim.envs.episodes.Episodes`, the batched engine's pieces) traced by JAX, in
 float64: given the same draws, an episode is the NumPy environment's to rounding.  The draws come from
 JAX's generator (``rng`` keys), so a key and a NumPy seed give different episodes.
@@ -59,6 +60,14 @@ class SailFuncEnv(FuncEnv):
     def truncated(self, state, params=None):
         """Whether the episode's time is up (Gymnasium's functional form has no truncation of its own)."""
         return self.episodes.truncated(state)[0]
+
+    def transform(self, func):
+        """Gymnasium's transformation of the functions (``func`` of each); with ``jax.jit``, their programs
+        are kept between processes (:class:`sailsim.sim.programs.Program`)."""
+        if func is not self.jax.jit:
+            return super().transform(func)
+        parts = (__name__, type(self), self.episodes, module_states("sailsim.envs"))
+        return super().transform(lambda method: Program(func(method), (*parts, method.__name__)))
 
 
 class VectorState(NamedTuple):

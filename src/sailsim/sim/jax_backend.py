@@ -63,11 +63,14 @@ def _jax():
 
 def enable_cache(jax) -> None:
     """JAX's persistent compilation cache in ``$SAILSIM_CACHE`` or ``~/.cache/sailsim/jax`` (unless JAX was
-    given a cache directory already): a compiled run is compiled once per machine, not once per process."""
+    given a cache directory already): a compiled run is compiled once per machine, not once per process.
+    Programs that compile in 0.1 s or more are kept (JAX's default, 1 s, would compile the functional
+    environment's seven small functions again in each process: about 1 s of its first reset and step,
+    against 0.2 s to read them back)."""
     if jax.config.jax_compilation_cache_dir:
         return
     jax.config.update("jax_compilation_cache_dir", cache_directory())
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.1)
 
 
 #: The engine's attributes that are data (traced arguments of the compiled run); the others are static.

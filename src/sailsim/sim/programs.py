@@ -100,18 +100,18 @@ class Program:
         self.jitted, self.parts = jitted, parts
         self.runners: dict = {}  # an argument signature -> (the jitted call of the export, output tree)
 
-    def __call__(self, *args):
+    def __call__(self, *args, **keywords):
         import jax
 
-        leaves, tree = jax.tree_util.tree_flatten(args)
+        leaves, tree = jax.tree_util.tree_flatten((args, keywords))
         if any(_traced_or_split(jax, leaf) for leaf in leaves):
-            return self.jitted(*args)
+            return self.jitted(*args, **keywords)
         signature = (bool(jax.config.jax_enable_x64), tree, tuple(map(_kind, leaves)))
         runner = self.runners.get(signature)
         if runner is None:
             runner = self.runners[signature] = self._runner(jax, signature, leaves, tree)
         if runner is False:
-            return self.jitted(*args)
+            return self.jitted(*args, **keywords)
         call, out_tree = runner
         return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
 
@@ -137,7 +137,8 @@ class Program:
             out_trees = []
 
             def flat(*leaves):
-                outputs, out_tree = jax.tree_util.tree_flatten(self.jitted(*tree.unflatten(leaves)))
+                args, keywords = tree.unflatten(leaves)
+                outputs, out_tree = jax.tree_util.tree_flatten(self.jitted(*args, **keywords))
                 out_trees.append(out_tree)
                 return outputs
 
@@ -145,8 +146,11 @@ class Program:
                 exported = jax.export.export(jax.jit(flat))(*leaves)
             except Exception:  # noqa: BLE001 - not exportable: the plain jit says why, if it fails at all
                 return False
-            loaded = exported, out_trees[0]
-            _save(path, exported.serialize(), out_trees[0])
+            serialized = exported.serialize()
+            _save(path, serialized, out_trees[0])
+            # run as loaded in a later process: a deserialised export's outputs are not weakly typed, and
+            # a program called with them (a functional env's next step) has the same key in every process
+            loaded = jax.export.deserialize(serialized), out_trees[0]
         exported, out_tree = loaded
         return jax.jit(exported.call), out_tree
 
