@@ -178,13 +178,28 @@ import json, sys
 import numpy as np
 sys.path.insert(0, {tests!r})
 from test_jax_compiled import fig4_run
+from sailsim.sim import jax_backend, programs
 from sailsim.sim.jax_backend import _jax, _placed
 jax = _jax()
 placed = {{count: _placed(jax, [], np.zeros((count, 6)), count)[1] for count in (64, 7)}}
 out = {{"devices": len(jax.devices()), **{{f"devices {{count}}": len(p.sharding.device_set)
                                           if hasattr(p, "sharding") else 1 for count, p in placed.items()}}}}
+one = jax.device_put(np.asarray(placed[64]), jax.devices()[0])  # the same array on one device
+out["kinds"] = programs._kind(placed[64]) != programs._kind(one)  # a stored program's key: its placement
 result = fig4_run(64)
-out.update(states=result.states.tolist(), final=result.final.tolist(),
+traced = []
+
+
+def listen(event, duration, fun_name=None, **_):
+    if event.endswith("trace_duration"):
+        traced.append(fun_name)
+
+
+jax.monitoring.register_event_duration_secs_listener(listen)
+jax_backend._compiled.cache_clear()  # no program in memory: the run's stored program is loaded
+again = fig4_run(64)
+same = np.array_equal(again.states, result.states) and np.array_equal(again.final, result.final)
+out.update(states=result.states.tolist(), final=result.final.tolist(), traced=traced, again=bool(same),
            means={{name: value.tolist() for name, value in result.means.items()}})
 print(json.dumps(out))
 """
@@ -193,13 +208,15 @@ print(json.dumps(out))
 def test_boats_split_across_two_cpu_devices_give_the_one_device_numbers(fig4_64):
     """With JAX_NUM_CPU_DEVICES=2 (a fresh process: JAX reads it when it starts) 64 boats run 32 per device
     (7, a prime, would run on one); the states, final states and means are those of the one-device run
-    here (to 1e-12: the same operations)."""
+    here (to 1e-12: the same operations).  The split run's program is kept (its placement in its key): run
+    again with no program in memory, it is loaded (only the call into it traced), with the same numbers."""
     code = _TWO_DEVICES.format(tests=str(Path(__file__).resolve().parent))
     env = {**os.environ, "JAX_NUM_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu"}
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     split = json.loads(done.stdout.splitlines()[-1])
     assert (split["devices"], split["devices 64"], split["devices 7"]) == (2, 2, 1)
+    assert split["traced"] == ["call"] and split["again"] and split["kinds"]
     one = fig4_64
     np.testing.assert_allclose(np.array(split["states"]), one.states, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.array(split["final"]), one.final, rtol=1e-12, atol=1e-12)

@@ -24,8 +24,9 @@ are pure (what they read at trace time is what the program is made of), so an ed
 another key.  What the key cannot vouch for makes a program that is not stored, traced in each process as
 before: a module of the user's (a foil model registered from one, or named by their code), a class or
 object of compiled code from outside NumPy, SciPy and JAX, an object of the standard library's that their
-code reads (its value is not seen).  Nor are runs whose arrays are split across several devices stored,
-and nothing is without the ``flatbuffers`` package (which ``pip install 'sailsim[jax]'`` brings).
+code reads (its value is not seen).  A run whose arrays are split across several devices is stored with
+their placement (the mesh, the split, the devices) in its key.  Nothing is stored without the
+``flatbuffers`` package (which ``pip install 'sailsim[jax]'`` brings).
 
 The store is ``programs/`` in ``$SAILSIM_CACHE`` (or ``~/.cache/sailsim/jax``), or ``$SAILSIM_PROGRAMS``,
 one file per program (the :data:`MOST_PROGRAMS` most recently used); it may be deleted at any time.
@@ -104,7 +105,7 @@ class Program:
         import jax
 
         leaves, tree = jax.tree_util.tree_flatten((args, keywords))
-        if any(_traced_or_split(jax, leaf) for leaf in leaves):
+        if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):  # inside jax.vmap, say
             return self.jitted(*args, **keywords)
         signature = (bool(jax.config.jax_enable_x64), tree, tuple(map(_kind, leaves)))
         runner = self.runners.get(signature)
@@ -155,19 +156,17 @@ class Program:
         return jax.jit(exported.call), out_tree
 
 
-def _traced_or_split(jax, leaf) -> bool:
-    """Whether ``leaf`` is traced by an outer transformation or split across devices."""
-    sharding = getattr(leaf, "sharding", None)
-    return isinstance(leaf, jax.core.Tracer) or sharding is not None and len(sharding.device_set) > 1
-
-
 def _kind(leaf):
     """What a compiled call needs to know of an argument: a Python scalar's type (weakly typed), an array's
-    type, shape, dtype and weak type."""
+    type, shape, dtype and weak type, and where it is split across devices, how and on which."""
     if isinstance(leaf, (bool, int, float, complex)):
         return type(leaf).__name__
     dtype = getattr(leaf, "dtype", None)  # a NumPy or JAX array (a JAX key array's dtype is no NumPy one)
-    return type(leaf).__name__, tuple(np.shape(leaf)), str(dtype), bool(getattr(leaf, "weak_type", False))
+    sharding = getattr(leaf, "sharding", None)
+    placed = None if sharding is None or len(sharding.device_set) == 1 else (
+        repr(sharding), tuple(sorted((device.platform, device.id) for device in sharding.device_set)))
+    return (type(leaf).__name__, tuple(np.shape(leaf)), str(dtype), bool(getattr(leaf, "weak_type", False)),
+            placed)
 
 
 def _load(jax, path):
