@@ -49,31 +49,6 @@ def traces():
         jax.monitoring.unregister_event_duration_listener(listen)
 
 
-def test_a_stored_run_is_loaded_not_traced_and_gives_the_traced_numbers(tmp_path, monkeypatch):
-    """Fig. 4 (5 s) on the compiled one-boat engine, with no program in memory (as in a new process):
-    the first run traces the integrator (``flat``: ``run`` in the export) and stores it; the next loads it
-    and traces only the call into it; both give the numbers of the plain jitted run (the store off) bit for
-    bit."""
-    monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
-    scenario = dataclasses.replace(load_scenario(EXAMPLES / "step_response.toml"), t_final=5.0)
-    scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="jax"))
-
-    def fresh_run():
-        jax_single._compiled.cache_clear()
-        with traces() as names:
-            return simulate(scenario), names
-
-    stored, traced = fresh_run()
-    assert "flat" in traced and len(os.listdir(tmp_path)) == 1
-    loaded, traced_again = fresh_run()
-    assert traced_again == ["call"] and len(os.listdir(tmp_path)) == 1
-    monkeypatch.setenv("SAILSIM_PROGRAMS", "off")
-    plain, traced_plain = fresh_run()
-    assert "run" in traced_plain and plain.names == loaded.names
-    for name in plain.names:
-        assert np.array_equal(loaded[name], plain[name]) and np.array_equal(stored[name], plain[name]), name
-
-
 class HoldHeading:
     """A user's PD heading hold at 10 Hz, written against the observation's array namespace."""
 
@@ -90,9 +65,12 @@ class HoldHeading:
         return state, Command(-0.8, self.kp * error + 0.5 * observation.r)
 
 
-def test_a_run_of_the_users_controller_is_stored_and_loaded_too(tmp_path, monkeypatch):
-    """The user's controller class on the compiled one-boat engine (5 s), no program in memory: the first
-    run traces and stores, the next loads it (traces only the call); the same numbers bit for bit."""
+@pytest.mark.parametrize("controller", [None, HoldHeading(0.3)], ids=["the scenario's", "the user's"])
+def test_a_stored_run_is_loaded_not_traced_and_gives_the_traced_numbers(controller, tmp_path, monkeypatch):
+    """Fig. 4 (5 s) on the compiled one-boat engine, with the scenario's controller or a class of the user's,
+    with no program in memory (as in a new process): the first run traces the integrator (``flat``: ``run``
+    in the export) and stores it; the next loads it and traces only the call into it; both give the numbers
+    of the plain jitted run (the store off) bit for bit."""
     monkeypatch.setenv("SAILSIM_PROGRAMS", str(tmp_path))
     scenario = dataclasses.replace(load_scenario(EXAMPLES / "step_response.toml"), t_final=5.0)
     scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="jax"))
@@ -100,14 +78,17 @@ def test_a_run_of_the_users_controller_is_stored_and_loaded_too(tmp_path, monkey
     def fresh_run():
         jax_single._compiled.cache_clear()
         with traces() as names:
-            return simulate(scenario, controller=HoldHeading(0.3)), names
+            return simulate(scenario, controller=controller), names
 
     stored, traced = fresh_run()
     assert "flat" in traced and len(os.listdir(tmp_path)) == 1
     loaded, traced_again = fresh_run()
     assert traced_again == ["call"] and len(os.listdir(tmp_path)) == 1
-    for name in stored.names:
-        assert np.array_equal(loaded[name], stored[name]), name
+    monkeypatch.setenv("SAILSIM_PROGRAMS", "off")
+    plain, traced_plain = fresh_run()
+    assert "run" in traced_plain and plain.names == loaded.names
+    for name in plain.names:
+        assert np.array_equal(loaded[name], plain[name]) and np.array_equal(stored[name], plain[name]), name
 
 
 def toy(x, scale):
