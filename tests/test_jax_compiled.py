@@ -19,6 +19,7 @@ from sailsim.scenario import Sensors
 
 jax = pytest.importorskip("jax")
 from sailsim.sim.jax_backend import _jax, _vectorised, simulate_batch_jax, sincos  # noqa: E402
+from sailsim.sim.programs import cache_directory  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -211,7 +212,8 @@ def test_boats_split_across_two_cpu_devices_give_the_one_device_numbers(fig4_64)
     here (to 1e-12: the same operations).  The split run's program is kept (its placement in its key): run
     again with no program in memory, it is loaded (only the call into it traced), with the same numbers."""
     code = _TWO_DEVICES.format(tests=str(Path(__file__).resolve().parent))
-    env = {**os.environ, "JAX_NUM_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu"}
+    env = {**os.environ, "JAX_NUM_CPU_DEVICES": "2", "JAX_PLATFORMS": "cpu",
+           "SAILSIM_PROGRAMS": os.path.join(cache_directory(), "programs")}  # the default store, in any case
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     split = json.loads(done.stdout.splitlines()[-1])
