@@ -300,18 +300,19 @@ class _Describer:
         """A class by its name where it is in the packages the key knows, else by its contents."""
         return self.named(cls) if _allowed(cls.__module__) or self.versioned(cls) else self.of(cls)
 
-    def own_function(self, function):
-        """A function of the user's: its code, defaults, closure and the globals it names."""
+    def by_contents(self, function, own: bool):
+        """``function`` by its code, defaults and closure; ``own`` (the user's: their module's state is in no
+        other part of the key), the globals it names too, described as the user's code."""
         of, found = self.of, function.__globals__
-        self.own += 1
+        self.own += own
         try:
-            return ("own function", function.__module__, function.__qualname__, self.code(function.__code__),
+            return ("function", function.__module__, function.__qualname__, self.code(function.__code__),
                     of(function.__defaults__), of(function.__kwdefaults__),
                     of([cell.cell_contents for cell in function.__closure__ or ()]),
                     tuple((name, of(found[name])) for name in sorted(_names_read(function.__code__))
-                          if name in found))
+                          if own and name in found))
         finally:
-            self.own -= 1
+            self.own -= own
 
     def own_class(self, cls):
         """A class of the user's: its metaclass, bases and attributes (methods by their code)."""
@@ -383,12 +384,11 @@ class _Describer:
         if isinstance(obj, types.FunctionType):
             module, qualname = obj.__module__ or "", obj.__qualname__
             if not (_allowed(module) or module.startswith("namedtuple_")):  # namedtuple's own __new__
-                return ("function", *self.named(obj)) if self.versioned(obj) else self.own_function(obj)
+                return ("function", *self.named(obj)) if self.versioned(obj) else self.by_contents(obj, True)
             if "<" not in qualname:  # in the files under its name (a decorator's closure holds a memo)
                 return "function", module, qualname, of(obj.__defaults__), of(obj.__kwdefaults__)
             # a local function (a closure, or what dataclass and namedtuple write): its code and closure too
-            return ("function", module, qualname, self.code(obj.__code__), of(obj.__defaults__),
-                    of(obj.__kwdefaults__), of([cell.cell_contents for cell in obj.__closure__ or ()]))
+            return self.by_contents(obj, False)
         if not isinstance(obj, type) and callable(obj) and hasattr(obj, "__wrapped__"):  # functools.cache
             return "wrapped", type(obj).__module__, type(obj).__qualname__, of(obj.__wrapped__)
         if isinstance(obj, type) and not (_allowed(obj.__module__) or self.versioned(obj)):
@@ -412,7 +412,7 @@ class _Describer:
                 self.own -= own
         if isinstance(obj, _FIELD):
             return "field", of(obj.__reduce__()[1])  # a named tuple's field: its index and docstring
-        if (module.partition(".")[0] in sys.stdlib_module_names or obj is self.imported) and (
+        if (module.partition(".")[0] in sys.stdlib_module_names or self.versioned(obj)) and (
                 not self.own or _module_global(obj, module)):
             # a lock, a logger, a sentinel (the user's code may hold only a module's own, as dataclasses')
             return "opaque", module, qualname
@@ -425,7 +425,7 @@ _FIELD = type(collections.namedtuple("_", "x").x)
 
 def _module_global(obj, module: str) -> bool:
     """Whether ``obj`` is one of the globals of the module ``module`` (a sentinel such as ``MISSING``)."""
-    return any(value is obj for value in vars(sys.modules.get(module, types.ModuleType(module))).values())
+    return any(value is obj for value in getattr(sys.modules.get(module), "__dict__", {}).values())
 
 
 _HIDDEN = frozenset({"__builtins__", "__cached__", "__doc__", "__file__", "__loader__", "__spec__",
