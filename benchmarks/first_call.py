@@ -59,7 +59,7 @@ def first_call(case: str):
     from sailsim.io import load_scenario
     from sailsim.sim import jax_single, simulate
 
-    jax_single._jax()  # JAX imported and set up: its import (about 1.5 s here) is not the call's
+    jax_single._jax()  # JAX imported and set up: its import (0.6 to 0.8 s here) is not the call's
 
     def compiled(scenario):
         return dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, engine="jax"))

@@ -11,8 +11,9 @@
 - ``sailsim sweep`` end to end: 2,000 closed-loop cases of 100 s (10 Hz heading control, optimal sail,
   winds from 2,000 directions), RK4 at dt = 0.1 s, against the naive loop with the same boats and step;
 - the batched JAX engine at N = 10,000 over 25 s (5 million boat-steps, compiled through its jaxpr
-  rewrite by default: ``jax_backend.VECTORISE_FROM``), compile apart, the controller sampled and
-  continuous, beside the same run compiled as traced (``vectorise=False``);
+  rewrite by default: ``jax_backend.VECTORISE_FROM``), its first call apart (a run, and its compilation
+  or its reading from the caches), the controller sampled and continuous, beside the same run compiled
+  as traced (``vectorise=False``);
 - ``--animate``: 200 frames of the triangle of ``examples/triangle.toml``.
 
 Wall clock on a shared machine: the load average is printed at the start and the end.
@@ -133,7 +134,7 @@ def batched(rows: list, count: int = 10_000, dt: float = 0.05, t_final: float = 
 
                 first = wall(run)
                 best = wall(run, 2)
-                out.append(f"{name} {count * round(long / dt) / best:,.0f} (compile {first - best:.1f} s)")
+                out.append(f"{name} {count * round(long / dt) / best:,.0f} (first call {first:.1f} s)")
         rows.append((f"batched JAX, N = {count:,}, {long:g} s, boat-steps / s", "; ".join(cells),
                      "compiled as traced: " + "; ".join(baselines)))
 
