@@ -181,6 +181,23 @@ def test_gusts_are_the_gusty_models_process():
     assert shift[:, 1].std() == pytest.approx(0.2, rel=0.06)
 
 
+def test_the_steps_of_one_environment_share_one_straight_line_derivative(monkeypatch):
+    """A step builds its loop of one boat, with that period's gusty wind (a new function of the time): the
+    loops share the derivative's straight-line code, its wind an argument, so only the first step traces."""
+    from sailsim.sim import straight as module
+
+    traces = []
+    trace = module.straight
+    monkeypatch.setattr(module, "straight", lambda *args: traces.append(1) or trace(*args))
+    env = SailEnv("Heading", episode_length=20.0, wind=GustyWind(speed=5.0, seed=3))
+    env.reset(seed=1)
+    env.step(env.action_space.sample())
+    assert len(traces) == 1
+    for _ in range(6):
+        env.step(env.action_space.sample())
+    assert len(traces) == 1
+
+
 def test_waypoint_terminates_at_the_mark():
     """A boat sailing by the guidance reaches a close mark and the episode ends there, with the bonus.
     The mark 11.9 m off, behind the boat (bearing -145 deg) and 68 deg off the wind: it turns, then

@@ -118,6 +118,7 @@ def test_the_derivative_rows_and_samples_of_every_example_are_the_generic_ones(n
         close(y1, y0)
         close(fast.derivative(t, y1, hold1), loop.derivative(t, y0, hold0))
     assert all(entry is not False for entry in fast._rates.cache.values())
+    assert fast.inside  # the gusty course's wind series and tide traced with the loop
 
 
 #: Seconds of each example run on both codes: past Fig. 4's step (at 50 s) and the courses' first tack
@@ -162,6 +163,31 @@ def test_a_controller_that_does_not_trace_runs_on_the_generic_code():
     run = Run(scenario, BranchingHeading())
     run.advance(1.0)
     assert list(run.straight._rates.cache.values()) == [False]
+
+
+def test_a_wind_that_does_not_trace_is_given_to_the_straight_line_code_at_each_call():
+    """A user's wind with a Python ``if`` on the time cannot be traced with the loop: it is evaluated
+    before each call and given to the straight-line code, which still runs, with the generic numbers."""
+    scenario = numpy_run("step_response", t_final=30.0)
+
+    def veering(t):
+        direction = 0.02 * (t - 10.0) if t > 10.0 else 0.0
+        return np.array([-5.0 * math.cos(direction), -5.0 * math.sin(direction), 0.0])
+
+    runs = [Run(scenario) for _ in range(2)]
+    for run in runs:
+        run.loop.wind = veering
+    fast, generic = StraightLoop(runs[0].loop), runs[1]
+    runs[0].straight, generic.straight = fast, generic.loop
+    y, hold = runs[0].y, runs[0].hold
+    for t in (3.0, 14.7):
+        close(fast.derivative(t, y, hold), generic.loop.derivative(t, y, hold))
+    assert not fast.inside and any(callable(code) for code in fast._rates.cache.values())
+    for run in runs:
+        run.advance(scenario.t_final)
+    psi = generic.result()["psi"]
+    np.testing.assert_allclose(runs[0].result()["psi"], psi, rtol=1e-9, atol=1e-9)
+    assert psi[-1] - psi[0] > 0.5  # the run turned (Fig. 4's first turn)
 
 
 def test_a_loop_longer_than_the_most_operations_runs_on_the_generic_code(monkeypatch):

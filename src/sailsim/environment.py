@@ -37,18 +37,22 @@ class WindSeries(NamedTuple):
     direction: object
 
     def at(self, t):
-        """``(speed, direction)`` at ``t`` (s): linear between samples, the end values outside.
+        """``(speed, direction)`` at ``t`` (s): ``v[i] (1 - w) + v[i + 1] w`` between the samples ``i`` and
+        ``i + 1``, ``w`` the fraction of the interval gone, the end values outside.  One formula for every
+        engine and for the straight-line code, which traces it (:mod:`sailsim.sim.straight`): the same
+        numbers on every path (a float ``t`` on one NumPy series: the same operations on floats).
 
         ``t`` a float (any series) or an array ``(M,)`` (a series without batch axes); each result has
         the series' batch shape followed by ``t``'s shape.
         """
-        if type(self.speed) is np.ndarray and self.speed.ndim == 1:  # one series, NumPy: its interpolation
-            if isinstance(t, float) or type(t) is np.ndarray:
-                speed, direction = (np.interp(t, self.times, v) for v in (self.speed, self.direction))
-                return (float(speed), float(direction)) if isinstance(t, float) else (speed, direction)
-        xp = namespace(self.speed, t)
-        t = xp.asarray(t, dtype=xp.float64)
         times = self.times
+        if isinstance(t, float) and type(self.speed) is np.ndarray and self.speed.ndim == 1:
+            i = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), times.shape[0] - 2)
+            t0, t1 = float(times[i]), float(times[i + 1])
+            w = min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+            return tuple(float(v[i]) * (1.0 - w) + float(v[i + 1]) * w for v in (self.speed, self.direction))
+        xp = namespace(t, self.speed)  # a traced t's (JAX's, the straight-line code's), else the series'
+        t = xp.asarray(t, dtype=xp.float64)
         i = xp.clip(xp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 2)
         t0, t1 = xp.take(times, i), xp.take(times, i + 1)
         w = xp.clip((t - t0) / (t1 - t0), 0.0, 1.0)
@@ -71,7 +75,7 @@ class SinusoidalCurrent(NamedTuple):
 
     def __call__(self, t):
         """Current velocity at ``t`` (s, a float or an array ``(M,)``): ``(..., 3)`` or ``(M, 3)`` (m/s)."""
-        xp = namespace(self.velocity, t)
+        xp = namespace(t, self.velocity)  # a traced t's (JAX's, the straight-line code's), else the current's
         s = xp.sin(self.omega * xp.asarray(t, dtype=xp.float64) + self.phase)
         return self.velocity + self.amplitude * s[..., None]
 

@@ -288,7 +288,8 @@ class _Engine(Loop):
         derivative = self.derivative
         if xp is np and self.count == 1:
             if "straight" not in self.__dict__:
-                self.straight = StraightLoop(self)
+                # a learning environment builds an engine a step: their code shared, whatever their winds
+                self.straight = StraightLoop(self, trace_flows=False)
             derivative = self.straight.derivative
         elif xp is np and "columns" in self.__dict__:
             derivative = self.columns.derivative

@@ -598,6 +598,23 @@ def _leaves(tree, values: list, key: list) -> None:
         raise TraceError(f"a leaf of type {kind.__name__}")
 
 
+def _arguments(args: tuple, values: list, key: list) -> None:
+    """:func:`_leaves` of each of ``args`` in turn, the floats, float arrays and None of a loop's calls
+    taken without a call each (the derivative's ``t, y`` and flows are most of the calls of a run)."""
+    for arg in args:
+        kind = type(arg)
+        if kind is np.ndarray and arg.dtype.kind == "f":
+            values += arg.ravel().tolist()
+            key.append((arg.shape, "f"))
+        elif kind is float:
+            values.append(arg)
+            key.append("f")
+        elif arg is None:
+            key.append(None)
+        else:
+            _leaves(arg, values, key)
+
+
 def _inputs(shape: tuple, letter: str, names: list) -> SymArray:
     """A :class:`SymArray` of ``shape`` whose cells are new inputs of kind ``letter`` ("f", "i" or "b"),
     their names appended to ``names`` in C order."""
@@ -730,9 +747,9 @@ class _Compiled:
             except TraceError:
                 return None
             self.first = memo = (first, flat, tuple(structure))
-        values, key = list(memo[1]), [memo[2]]
+        values, key = memo[1] + [], [memo[2]]
         try:
-            _leaves(args, values, key)
+            _arguments(args, values, key)
         except TraceError:
             return None
         key = tuple(key)
@@ -768,14 +785,17 @@ _SHARED: OrderedDict = OrderedDict()  # derivatives by what they read: key -> (i
 _SHARING = threading.Lock()
 
 
-def _shared(loop, rates: _Compiled) -> _Compiled:
+def _shared(loop, rates: _Compiled, flows_traced: bool) -> _Compiled:
     """The straight-line derivative of an earlier loop that computes what ``loop``'s does (the same model,
-    boat, environment and actuators by identity, the same force and constant wind and current; a discrete
-    controller, which the derivative does not read), else ``rates``, kept for the loops to come: a
-    learning environment builds a loop for every action, with the same boat."""
-    objects = (loop.model, loop.boat, loop.environment, loop.actuators)
-    flows = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in (loop.wind, loop.current))
-    key = (*map(id, objects), loop.exact, loop.fixed, flows)  # constant flows (copies of theirs) by value
+    boat, environment and actuators by identity, the time-varying wind and current too where they are
+    traced with it, the same force and constant wind and current; a discrete controller, which the
+    derivative does not read), else ``rates``, kept for the loops to come: a learning environment builds a
+    loop for every action, with the same boat."""
+    flows = (loop.wind, loop.current)
+    objects = (loop.model, loop.boat, loop.environment, loop.actuators,
+               *(v for v in flows if flows_traced and callable(v)))
+    constant = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in flows)
+    key = (*map(id, objects), loop.exact, loop.fixed, constant)  # constant flows (copies of theirs) by value
     with _SHARING:
         entry = _SHARED.get(key)
         if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
@@ -787,24 +807,34 @@ def _shared(loop, rates: _Compiled) -> _Compiled:
         return rates
 
 
+_OWN_FLOWS = (None, None)  # the flow arguments that leave the loop's own wind and current to the traced code
+
+
 class StraightLoop:
     """The derivative and the rows of one boat's :class:`sailsim.sim.core.Loop` (N = 1) through straight-line
     code (:func:`straight`), the loop's own methods where that cannot run: the same numbers, the same
-    errors (a non-finite command raises the loop's :class:`sailsim.io.InputError`)."""
+    errors (a non-finite command raises the loop's :class:`sailsim.io.InputError`).
 
-    def __init__(self, loop):
+    A wind or current that varies in time is traced with the loop (a series' interpolation and a tide's
+    sine are straight-line code too, a fifth of the cost of the generic code's at every call), unless
+    ``trace_flows`` is False (a loop built for one step, as a learning environment's: loops of other flow
+    objects then share their code); one that does not trace (a user's function with Python control flow)
+    is evaluated before each call instead and given to the code as its argument."""
+
+    def __init__(self, loop, trace_flows: bool = True):
         self.loop = loop
         self.traced = traced = copy.copy(loop)
         traced.check = False  # commands checked on the numbers, below
         self.flows = [callable(v) for v in (loop.wind, loop.current)]
+        self.inside = trace_flows or not any(self.flows)  # the flows traced with the loop (until that fails)
 
         def traced_call(method):
-            """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: the wind and
-            current that vary in time are its arguments, the others the loop's own."""
+            """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: a wind or
+            current given is the value at ``t`` of the loop's, None the loop's own (traced at ``t``)."""
 
             def call(hold, t, y, wind, current):
-                traced.wind, traced.current = (given if varies else own for given, varies, own in
-                                               zip((wind, current), self.flows, (loop.wind, loop.current)))
+                traced.wind, traced.current = (own if given is None else given for given, own in
+                                               zip((wind, current), (loop.wind, loop.current)))
                 return method(t, y, hold)
 
             return call
@@ -812,11 +842,25 @@ class StraightLoop:
         self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
                                                 (traced.rates, traced.row, traced.sample))
         if not loop.continuous:  # the derivative reads no controller: loops alike share its code
-            self._rates = _shared(loop, self._rates)
+            self._rates = _shared(loop, self._rates, self.inside)
 
     def _velocities(self, t):
-        """The wind and current at ``t`` where they vary in time (as the kernels take them), else None."""
+        """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, else
+        its value (as the kernels take it)."""
+        if self.inside:
+            return _OWN_FLOWS
         return [flow_at(v, t) if f else None for v, f in zip((self.loop.wind, self.loop.current), self.flows)]
+
+    def _flows_outside(self) -> bool:
+        """After a call that gave None: True (once) where a trace failed while the time-varying flows were
+        traced with the loop, which then takes their values as arguments."""
+        if not (self.inside and any(self.flows)):
+            return False
+        codes = (code for fast in (self._rates, self._row, self._sample) for code in fast.cache.values())
+        if any(code is False for code in codes):
+            self.inside = False
+            return True
+        return False
 
     def _check(self, delta_s, delta_r, t) -> None:
         """The loop's error if the sail or rudder command ``(1,)`` (rad) at ``t`` (s) is not finite."""
@@ -827,7 +871,7 @@ class StraightLoop:
         """``y_dot`` ``(1, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative`."""
         out = self._rates(hold, t, y, *self._velocities(t))
         if out is None:
-            return self.loop.derivative(t, y, hold)
+            return self.derivative(t, y, hold) if self._flows_outside() else self.loop.derivative(t, y, hold)
         y_dot, command = out
         self._check(*command, t)
         return y_dot
@@ -836,7 +880,7 @@ class StraightLoop:
         """A trajectory row at ``t`` (s), as :meth:`sailsim.sim.core.Loop.row`."""
         out = self._row(hold, t, y, *self._velocities(t))
         if out is None:
-            return self.loop.row(t, y, hold)
+            return self.row(t, y, hold) if self._flows_outside() else self.loop.row(t, y, hold)
         if self.loop.continuous and not self.loop.servo:
             self._check(out[1][:, 0], out[1][:, 1], t)
         return out
@@ -846,7 +890,7 @@ class StraightLoop:
         :meth:`sailsim.sim.core.Loop.sample`."""
         out = self._sample(hold, t, y, *self._velocities(t))
         if out is None:
-            return self.loop.sample(t, y, hold)
+            return self.sample(t, y, hold) if self._flows_outside() else self.loop.sample(t, y, hold)
         if not self.loop.continuous:
             self._check(*out[1].command, t)
         return out
