@@ -161,21 +161,22 @@ def test_a_sweep_over_gust_seeds_runs_batched_and_matches_one_by_one_runs(tmp_pa
 
 
 def test_a_series_is_linear_between_samples_held_at_the_ends_and_the_same_on_every_path():
-    """One series at an array of times, at each time as a float, as a batch of one series and through the
-    straight-line code (as one boat's run traces it): one formula, ``v[i] (1 - w) + v[i + 1] w``, so the
-    same numbers bit for bit (at 1.1 s ``np.interp``'s slope form gives 5.9, this 5.8999999999999995); the
-    end values outside."""
+    """One series at a float time, as a batch of one series and through the straight-line code (as one
+    boat's run traces it): one formula, ``v[i] (1 - w) + v[i + 1] w``, so the same numbers bit for bit; at
+    an array of times (NumPy's interp, its slope form) the same to rounding (at 1.1 s it gives 5.9, the
+    formula 5.8999999999999995); the end values outside."""
     times = np.array([0.0, 1.0, 3.0, 4.0])
     series = WindSeries(times, np.array([5.0, 6.0, 4.0, 4.5]), np.array([0.0, 0.5, -0.5, 0.25]))
     t = np.array([-1.0, 0.0, 0.25, 1.0, 1.1, 2.0, 3.5, 4.0, 9.0])
-    speed, direction = series.at(t)
-    np.testing.assert_allclose(speed, [5.0, 5.0, 5.25, 6.0, 5.9, 5.0, 4.25, 4.5, 4.5], rtol=1e-15)
-    np.testing.assert_allclose(direction, [0.0, 0.0, 0.125, 0.5, 0.45, 0.0, -0.125, 0.25, 0.25], atol=1e-15)
+    floats = np.array([series.at(float(x)) for x in t]).T
+    np.testing.assert_allclose(floats[0], [5.0, 5.0, 5.25, 6.0, 5.9, 5.0, 4.25, 4.5, 4.5], rtol=1e-15)
+    np.testing.assert_allclose(floats[1], [0.0, 0.0, 0.125, 0.5, 0.45, 0.0, -0.125, 0.25, 0.25], atol=1e-15)
     assert series.at(2.0) == (5.0, 0.0)
+    np.testing.assert_allclose(series.at(t), floats, rtol=1e-15, atol=1e-15)
     traced = straight(series.at, 0.0)
     batch = WindSeries(times, series.speed[None], series.direction[None])
-    paths = {"floats": np.array([series.at(float(x)) for x in t]).T,
-             "straight-line code": np.array([[float(v) for v in traced([float(x)])] for x in t]).T,
-             "batch of one": np.array(batch.at(t))[:, 0]}
+    paths = {"straight-line code": np.array([[float(v) for v in traced([float(x)])] for x in t]).T,
+             "batch of one at a float": np.array([batch.at(float(x)) for x in t])[..., 0].T,
+             "batch of one at the array": np.array(batch.at(t))[:, 0]}
     for name, values in paths.items():
-        np.testing.assert_array_equal(values, [speed, direction], err_msg=name)
+        np.testing.assert_array_equal(values, floats, err_msg=name)
