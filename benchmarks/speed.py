@@ -5,6 +5,8 @@
   the generic array code it replaces) and the compiled JAX engine (its first call, compile included,
   apart), simulated seconds per wall second;
 - a 900 s mission (``examples/upwind_beat.toml`` run for 900 s), the same two engines;
+- a 360 s course in gusts and a tide (``examples/gusty_course.toml``: the wind's series and the tide traced
+  with the loop), the same two engines;
 - the batched NumPy engine at N = 10,000 (RK4, dt = 0.05 s, the heading controller sampled every step)
   against the naive hand-vectorised loop of ``benchmarks/naive.py`` (the same physics and step: it gives
   the engine's numbers), boat-steps per second;
@@ -195,6 +197,8 @@ def main() -> None:
     )
     beat = dataclasses.replace(load_scenario(EXAMPLES / "upwind_beat.toml"), t_final=900.0)
     one_boat(rows, "a 900 s mission (upwind_beat.toml)", beat)
+    one_boat(rows, "a 360 s course in gusts and a tide (gusty_course.toml)",
+             load_scenario(EXAMPLES / "gusty_course.toml"))
     batched(rows)
     sweep(rows)
     animation(rows)
