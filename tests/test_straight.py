@@ -118,7 +118,7 @@ def test_the_derivative_rows_and_samples_of_every_example_are_the_generic_ones(n
         close(y1, y0)
         close(fast.derivative(t, y1, hold1), loop.derivative(t, y0, hold0))
     assert all(entry is not False for entry in fast._rates.cache.values())
-    assert fast.inside  # the gusty course's wind series and tide traced with the loop
+    assert fast.flows_traced  # the gusty course's wind series and tide traced with the loop
 
 
 #: Seconds of each example run on both codes: past Fig. 4's step (at 50 s) and the courses' first tack
@@ -182,7 +182,7 @@ def test_a_wind_that_does_not_trace_is_given_to_the_straight_line_code_at_each_c
     y, hold = runs[0].y, runs[0].hold
     for t in (3.0, 14.7):
         close(fast.derivative(t, y, hold), generic.loop.derivative(t, y, hold))
-    assert not fast.inside and any(callable(code) for code in fast._rates.cache.values())
+    assert not fast.flows_traced and any(callable(code) for code in fast._rates.cache.values())
     for run in runs:
         run.advance(scenario.t_final)
     psi = generic.result()["psi"]

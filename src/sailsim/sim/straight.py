@@ -826,7 +826,7 @@ class StraightLoop:
         self.traced = traced = copy.copy(loop)
         traced.check = False  # commands checked on the numbers, below
         self.flows = [callable(v) for v in (loop.wind, loop.current)]
-        self.inside = trace_flows or not any(self.flows)  # the flows traced with the loop (until that fails)
+        self.flows_traced = trace_flows or not any(self.flows)  # traced with the loop (until that fails)
 
         def traced_call(method):
             """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: a wind or
@@ -842,23 +842,23 @@ class StraightLoop:
         self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
                                                 (traced.rates, traced.row, traced.sample))
         if not loop.continuous:  # the derivative reads no controller: loops alike share its code
-            self._rates = _shared(loop, self._rates, self.inside)
+            self._rates = _shared(loop, self._rates, self.flows_traced)
 
     def _velocities(self, t):
         """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, else
         its value (as the kernels take it)."""
-        if self.inside:
+        if self.flows_traced:
             return _OWN_FLOWS
         return [flow_at(v, t) if f else None for v, f in zip((self.loop.wind, self.loop.current), self.flows)]
 
     def _flows_outside(self) -> bool:
         """After a call that gave None: True (once) where a trace failed while the time-varying flows were
         traced with the loop, which then takes their values as arguments."""
-        if not (self.inside and any(self.flows)):
+        if not (self.flows_traced and any(self.flows)):
             return False
         codes = (code for fast in (self._rates, self._row, self._sample) for code in fast.cache.values())
         if any(code is False for code in codes):
-            self.inside = False
+            self.flows_traced = False
             return True
         return False
 
