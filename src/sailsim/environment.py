@@ -39,23 +39,25 @@ class WindSeries(NamedTuple):
     def at(self, t):
         """``(speed, direction)`` at ``t`` (s): ``v[i] (1 - w) + v[i + 1] w`` between the samples ``i`` and
         ``i + 1``, ``w`` the fraction of the interval gone, the end values outside.  The same numbers for a
-        float ``t`` (the same operations on floats), on every engine and in the straight-line code, which
-        traces it (:mod:`sailsim.sim.straight`); an array of times on one NumPy series (a learning
-        environment's boats, a result's columns) takes ``np.interp``'s form of the same line, equal to
-        rounding (for one time 7 us against the general form's 67 us, paid some 50 times an environment step).
+        float ``t`` (the interval found once, then the same operations on floats, or on the columns of a
+        batch of series), on every engine and in the straight-line code, which traces it
+        (:mod:`sailsim.sim.straight`); an array of times on one NumPy series (a learning environment's
+        boats, a result's columns) takes ``np.interp``'s form of the same line, equal to rounding (for one
+        time 7 us against the general form's 67 us, paid some 50 times an environment step).
 
         ``t`` a float (any series) or an array ``(M,)`` (a series without batch axes); each result has
         the series' batch shape followed by ``t``'s shape.
         """
         times, series = self.times, (self.speed, self.direction)
-        if type(self.speed) is np.ndarray and self.speed.ndim == 1:
-            if isinstance(t, float):
-                i = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), times.shape[0] - 2)
-                t0, t1 = float(times[i]), float(times[i + 1])
-                w = min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+        if type(self.speed) is np.ndarray and isinstance(t, float):  # one time: the interval found once
+            i = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), times.shape[0] - 2)
+            t0, t1 = float(times[i]), float(times[i + 1])
+            w = min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+            if self.speed.ndim == 1:
                 return tuple(float(v[i]) * (1.0 - w) + float(v[i + 1]) * w for v in series)
-            if type(t) is np.ndarray:
-                return tuple(np.interp(t, times, v) for v in series)
+            return tuple(v[..., i] * (1.0 - w) + v[..., i + 1] * w for v in series)
+        if type(self.speed) is np.ndarray and self.speed.ndim == 1 and type(t) is np.ndarray:
+            return tuple(np.interp(t, times, v) for v in series)
         xp = namespace(t, self.speed)  # a traced t's (JAX's, the straight-line code's), else the series'
         t = xp.asarray(t, dtype=xp.float64)
         i = xp.clip(xp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 2)
