@@ -11,10 +11,12 @@ import pytest
 
 from sailsim.analysis.sweep import case_scenario, load_sweep
 from sailsim.cli import main
+from sailsim.control import OpenLoop
 from sailsim.environment import WindSeries, wind_series
 from sailsim.io import scenario_from_dict
 from sailsim.physics.frames import wind_velocity
-from sailsim.sim import simulate
+from sailsim.presets import DEFAULT_BOAT
+from sailsim.sim import simulate, simulate_batch
 from sailsim.sim.scenarios import batched_wind, simulate_scenarios
 from sailsim.sim.straight import straight
 
@@ -71,6 +73,26 @@ def test_batched_time_varying_run_agrees_with_the_single_path(wind, current):
     np.testing.assert_allclose(
         batch.final[0], [single[n][-1] for n in batch.state_names], rtol=0.0, atol=2e-6
     )
+
+
+@pytest.mark.parametrize("count", [1, 2], ids=["straight-line code", "columns code"])
+def test_the_batched_engine_evaluates_a_wind_once_a_time(count):
+    """A wind given as a function of the time (counted) on the batched engine, one boat or two: RK4's
+    second and third stages share a time, as do a step's last stage and the next step's first, so the wind
+    is evaluated about once for each time it is wanted at (49 or 50 calls for 47 times over 20 steps; 82
+    or 83 when every stage evaluated it)."""
+    times = []
+
+    def wind(t):
+        times.append(t)
+        return wind_velocity(5.0 + 0.5 * np.sin(0.3 * t), 0.1 * t)
+
+    state0 = np.tile([0.0, 0.0, 1.0, 1.0, 0.0, 0.0], (count, 1))
+    result = simulate_batch("3dof", DEFAULT_BOAT, state0, t_final=1.0, dt=0.05, wind=wind,
+                            controller=OpenLoop(-0.5, 0.05))
+    assert result.success.all()
+    distinct = {float(t) for t in times if np.ndim(t) == 0}
+    assert len(distinct) >= 41 and len(times) <= len(distinct) + 3  # 41: the 20 steps' ends and middles
 
 
 def test_boats_of_different_seeds_in_one_batch_are_each_the_run_alone():

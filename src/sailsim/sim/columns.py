@@ -34,7 +34,7 @@ import numpy as np
 
 from ..control.interface import check_command
 from . import straight as _straight
-from .core import Hold, flow_at
+from .core import FlowsAt, Hold, flow_at
 from .straight import SymArray, TraceError, _code, _inputs, _kind
 
 __all__ = ["ColumnsLoop", "columns_code"]
@@ -399,12 +399,13 @@ class _Columns:
     loop's constants are computed once per object; ``shared``: :func:`columns_code`'s).  Calling it gives the
     method's value, or None where the generic code must run."""
 
-    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int, shared=None):
+    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int, shared=None, flows=None):
         self.loop, self.count, self.method, self.parts, self.held = loop, count, method, parts, held
         self.shared = shared  # a method of a _Shared: the sines and cosines of the inputs
         self.functions: dict = {}  # structure of a call's arguments -> its code (False: the generic one)
         self.last = (None, None, ())  # the last held arguments, the code and the values it hoisted
-        self.constant_flows = not (callable(loop.wind) or callable(loop.current))
+        self.flows = FlowsAt(loop) if flows is None else flows  # the time-varying wind and current at t
+        self.constant_flows = not any(self.flows.varies)
 
     def _compile(self, arguments, flows):
         """``(prelude, body, fixed)``: the code at ``arguments`` (ending with the wind and the current, None
@@ -450,8 +451,7 @@ class _Columns:
     def __call__(self, t, *arguments):
         """The method's value at ``arguments`` (``t`` the time, s, for the wind and current), else None."""
         loop = self.loop
-        flows = (None, None) if self.constant_flows else [flow_at(v, t) if callable(v) else None
-                                                           for v in (loop.wind, loop.current)]
+        flows = (None, None) if self.constant_flows else self.flows(t)
         arguments = (*arguments, *flows)
         columns: list = []
         key: list = []
@@ -520,15 +520,15 @@ class ColumnsLoop:
         self.loop = loop
         plant = ("boat", "environment", "actuators")
         every = (*plant, "controller", "sensors")
-        shared = _Shared()
+        shared, flows = _Shared(), FlowsAt(loop)  # a sample's or summands' time is a stage's too
         if loop.continuous:
             self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold), every, 1,
-                                   shared.recall)
+                                   shared.recall, flows)
         else:
             self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
-                t, y, Hold(None, None, command))[0], plant, 1, shared.recall)
-        self._sample = _Columns(loop, count, type(loop).sample, every, 0, shared.keep)
-        self._summands = _Columns(loop, count, type(loop).summands, every, 0, shared.recall)
+                t, y, Hold(None, None, command))[0], plant, 1, shared.recall, flows)
+        self._sample = _Columns(loop, count, type(loop).sample, every, 0, shared.keep, flows)
+        self._summands = _Columns(loop, count, type(loop).summands, every, 0, shared.recall, flows)
 
     def derivative(self, t, y, hold):
         """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative` (a continuous

@@ -29,7 +29,7 @@ from ..physics.frames import Vector, namespace, vector
 from ..physics.memo import by_identity
 from .sensors import measure, observe
 
-__all__ = ["EVENTS", "Hold", "Loop", "at", "flow_at", "event_message", "join"]
+__all__ = ["EVENTS", "FlowsAt", "Hold", "Loop", "at", "flow_at", "event_message", "join"]
 
 
 #: The physical ends of a run (:meth:`Loop.event`), by code.
@@ -100,6 +100,26 @@ def flow_at(velocity, t) -> Vector:
     if type(velocity) is np.ndarray:
         return _components(velocity)
     return vector(at(velocity, t))
+
+
+class FlowsAt:
+    """The wind and current of ``loop`` at ``t`` (s) where they vary in time, as the kernels take them
+    (:func:`flow_at`), None where they are constant; the last time's kept (they are pure functions of the
+    time): RK4's second and third stages share a time, as do a step's last stage and the next step's first,
+    so a fixed-step engine evaluates them half as often."""
+
+    def __init__(self, loop):
+        self.velocities = (loop.wind, loop.current)
+        self.varies = tuple(callable(v) for v in self.velocities)
+        self.last = (None, None)  # the time and the flows at it, replaced whole (one tuple)
+
+    def __call__(self, t) -> list:
+        last = self.last
+        if last[0] == t:
+            return last[1]
+        flows = [flow_at(v, t) if varies else None for v, varies in zip(self.velocities, self.varies)]
+        self.last = (t, flows)
+        return flows
 
 
 class Loop:

@@ -29,7 +29,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ..control.interface import Command, check_command
-from .core import flow_at
+from .core import FlowsAt
 
 __all__ = ["TraceError", "SymArray", "NAMESPACE", "straight", "compiled", "StraightLoop"]
 
@@ -825,8 +825,8 @@ class StraightLoop:
         self.loop = loop
         self.traced = traced = copy.copy(loop)
         traced.check = False  # commands checked on the numbers, below
-        self.flows = [callable(v) for v in (loop.wind, loop.current)]
-        self.flows_traced = trace_flows or not any(self.flows)  # traced with the loop (until that fails)
+        self.flows = FlowsAt(loop)
+        self.flows_traced = trace_flows or not any(self.flows.varies)  # with the loop (until that fails)
 
         def traced_call(method):
             """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: a wind or
@@ -847,14 +847,12 @@ class StraightLoop:
     def _velocities(self, t):
         """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, else
         its value (as the kernels take it)."""
-        if self.flows_traced:
-            return _OWN_FLOWS
-        return [flow_at(v, t) if f else None for v, f in zip((self.loop.wind, self.loop.current), self.flows)]
+        return _OWN_FLOWS if self.flows_traced else self.flows(t)
 
     def _flows_outside(self) -> bool:
         """After a call that gave None: True (once) where a trace failed while the time-varying flows were
         traced with the loop, which then takes their values as arguments."""
-        if not (self.flows_traced and any(self.flows)):
+        if not (self.flows_traced and any(self.flows.varies)):
             return False
         codes = (code for fast in (self._rates, self._row, self._sample) for code in fast.cache.values())
         if any(code is False for code in codes):
