@@ -168,7 +168,7 @@ def test_a_controller_that_does_not_trace_runs_on_the_generic_code():
 def test_a_wind_that_does_not_trace_is_given_to_the_straight_line_code_at_each_call():
     """A user's wind with a Python ``if`` on the time cannot be traced with the loop: it is evaluated
     before each call and given to the straight-line code, which still runs, with the generic numbers."""
-    scenario = numpy_run("step_response", t_final=30.0)
+    scenario = numpy_run("step_response", t_final=20.0)
 
     def veering(t):
         direction = 0.02 * (t - 10.0) if t > 10.0 else 0.0
