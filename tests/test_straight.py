@@ -255,6 +255,34 @@ def test_loops_that_compute_alike_share_their_straight_line_derivative():
     assert loop(other, OpenLoop(-0.5, 0.0))._rates is not first._rates
 
 
+def test_loops_of_other_time_varying_winds_share_a_derivative_only_where_it_takes_the_wind():
+    """A series traced with the loop is a table of its code: a loop of another series computes with its
+    own code (its own numbers); where the wind is the code's argument (``trace_flows=False``, a learning
+    environment's per-step loops) the loops share one."""
+    from sailsim.control import OpenLoop
+    from sailsim.environment import WindSeries
+    from sailsim.sim.core import Loop
+
+    case = numpy_run("step_response")
+    times = np.array([0.0, 10.0, 20.0])
+    winds = [WindSeries(times, np.array([5.0, gust, 5.0]), np.array([0.0, 0.3, 0.0])) for gust in (6.0, 8.0)]
+
+    def loop(wind, **options):
+        plain = Loop("3dof", case.boat, case.environment, wind, np.zeros(3), OpenLoop(-0.5, 0.0))
+        return plain, StraightLoop(plain, **options)
+
+    plant = np.array([[0.0, 0.0, 1.0, 1.5, 0.1, 0.0]])
+    for options in ({}, {"trace_flows": False}):
+        pairs = [loop(wind, **options) for wind in winds]
+        derivatives = []
+        for plain, fast in pairs:
+            y, hold = plain.start(plant)
+            derivatives.append(fast.derivative(7.0, y, hold))
+            close(derivatives[-1], plain.derivative(7.0, y, hold))
+        assert not np.allclose(*derivatives)  # the two winds' numbers
+        assert (pairs[1][1]._rates is pairs[0][1]._rates) == bool(options)
+
+
 def _foil_boats():
     from sailsim.presets import DEFAULT_BOAT
     from test_foils import STALL_BOAT, boat_of, table_foil
