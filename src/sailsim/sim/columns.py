@@ -396,15 +396,16 @@ class _Columns:
     """``method(loop, *arguments)`` of the N-boat loop ``loop`` through straight-line NumPy code (module
     docstring): ``parts``, the names of the loop's attributes whose per-boat arrays are inputs (the rest of
     them constants); the first ``held`` arguments change seldom (the values that read only them and the
-    loop's constants are computed once per object; ``shared``: :func:`columns_code`'s).  Calling it gives the
-    method's value, or None where the generic code must run."""
+    loop's constants are computed once per object; ``shared``: :func:`columns_code`'s; ``flows``: the
+    loop's :class:`sailsim.sim.core.FlowsAt`).  Calling it gives the method's value, or None where the
+    generic code must run."""
 
-    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int, shared=None, flows=None):
+    def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int, shared, flows: FlowsAt):
         self.loop, self.count, self.method, self.parts, self.held = loop, count, method, parts, held
         self.shared = shared  # a method of a _Shared: the sines and cosines of the inputs
         self.functions: dict = {}  # structure of a call's arguments -> its code (False: the generic one)
         self.last = (None, None, ())  # the last held arguments, the code and the values it hoisted
-        self.flows = FlowsAt(loop) if flows is None else flows  # the time-varying wind and current at t
+        self.flows = flows  # the time-varying wind and current at t (shared by the loop's three codes)
         self.constant_flows = not any(self.flows.varies)
 
     def _compile(self, arguments, flows):

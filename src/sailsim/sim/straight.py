@@ -816,7 +816,7 @@ class StraightLoop:
     errors (a non-finite command raises the loop's :class:`sailsim.io.InputError`).
 
     A wind or current that varies in time is traced with the loop (a series' interpolation and a tide's
-    sine are straight-line code too, a fifth of the cost of the generic code's at every call), unless
+    sine are straight-line code too, a quarter of the cost of the generic code's at every call), unless
     ``trace_flows`` is False (a loop built for one step, as a learning environment's: loops of other flow
     objects then share their code); one that does not trace (a user's function with Python control flow)
     is evaluated before each call instead and given to the code as its argument."""
