@@ -195,3 +195,35 @@ def test_the_sines_of_a_sample_serve_the_derivative_where_the_state_holds_the_sa
     y[0, 2] = 1.0
     np.testing.assert_array_equal(shared.recall(np.sin, y[:, 2]), np.sin(y[:, 2]))
     assert shared.recall(np.sin, y.copy(order="F")[:, 2]) is not kept  # another state array
+
+
+def test_a_held_command_changed_in_place_is_read_again(monkeypatch):
+    """The held arguments (a sampled controller's command) are flattened once for the same object, their
+    columns views of its arrays: a command changed in place gives the generic code's numbers at its new
+    angles, a command of 0-d arrays (whose numbers are copied) too."""
+    from sailsim.control.interface import Command
+
+    calls = []
+    call = columns._Columns.__call__
+
+    def spy(self, *arguments):
+        calls.append((self, arguments))
+        return call(self, *arguments)
+
+    scenarios = [dataclasses.replace(s, t_final=1.0) for s in cases("step_response", 2)]
+    with monkeypatch.context() as patch:
+        patch.setattr(columns._Columns, "__call__", spy)
+        simulate_scenarios(scenarios, dt=0.1)
+    rates, (t, held, _, y) = next((c, a) for c, a in calls if c.held == 1)
+
+    def both(command):
+        fast = rates(t, command, t, y)
+        assert fast is not None  # the columns code ran
+        np.testing.assert_array_equal(fast, rates.method(rates.loop, command, t, y))
+        return fast
+
+    for command in (Command(held.delta_s.copy(), held.delta_r.copy()),
+                    Command(np.array(0.3), np.array(-0.1))):
+        before = both(command)
+        command.delta_r[...] = 0.2
+        assert not np.array_equal(both(command), before)

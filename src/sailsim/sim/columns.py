@@ -405,6 +405,7 @@ class _Columns:
         self.shared = shared  # a method of a _Shared: the sines and cosines of the inputs
         self.functions: dict = {}  # structure of a call's arguments -> its code (False: the generic one)
         self.last = (None, None, ())  # the last held arguments, the code and the values it hoisted
+        self.held_flat = ((), [], [])  # held arguments kept with their columns and structure
         self.flows = flows  # the time-varying wind and current at t (shared by the loop's three codes)
         self.constant_flows = not any(self.flows.varies)
 
@@ -438,6 +439,19 @@ class _Columns:
 
         return (*columns_code(call, names, slow, *symbolic, arrays=arrays, shared=self.shared), fixed)
 
+    def _held_columns(self, held: tuple):
+        """:func:`_flat`'s columns and structure of the held arguments, kept for the same objects where they
+        are tuples of arrays of the boats (the columns views of them: the same numbers, when changed in
+        place) and None, not lists, dicts or cells (copied numbers)."""
+        kept_held, columns, key = self.held_flat
+        if len(kept_held) != len(held) or any(a is not b for a, b in zip(held, kept_held)):
+            columns, key = [], []
+            for item in held:
+                _flat(item, self.count, columns, key)
+            if all(type(part) is not tuple or part[0] not in (list, dict, "cells") for part in key):
+                self.held_flat = (held, columns, key)
+        return columns, key
+
     def _run(self, entry, arguments, columns):
         prelude, body, fixed = entry
         held = arguments[:self.held]
@@ -454,10 +468,11 @@ class _Columns:
         loop = self.loop
         flows = (None, None) if self.constant_flows else self.flows(t)
         arguments = (*arguments, *flows)
-        columns: list = []
-        key: list = []
         try:
-            _flat(arguments, self.count, columns, key)
+            held_columns, held_key = self._held_columns(arguments[:self.held])
+            columns, key = held_columns + [], [(tuple, len(arguments)), *held_key]
+            for argument in arguments[self.held:]:
+                _flat(argument, self.count, columns, key)
         except TraceError:
             return None
         key = tuple(key)
