@@ -229,10 +229,10 @@ def test_one_boat_of_the_batched_numpy_engine_runs_straight_with_the_batch_numbe
     control = dataclasses.replace(case.control, sampling=sampling)
     controller = scenario_controller(control, None, case.boat, case.environment)
     state0 = np.array([[0.0, 0.0, math.pi / 2, 1.0, 0.0, 0.0]])
-    runs = [simulate_batch("3dof", case.boat, np.repeat(state0, count, axis=0), t_final=60.0, dt=0.05,
+    runs = [simulate_batch("3dof", case.boat, np.repeat(state0, count, axis=0), t_final=60.0, dt=0.1,
                            wind=wind_velocity(case.wind.speed, np.full(count, case.wind.direction)),
-                           controller=controller, record_every=20) for count in (1, 2)]
-    assert len(evaluations) == 4 * 1200 and all(evaluations)  # RK4: 4 a step, N = 1 only
+                           controller=controller, record_every=10) for count in (1, 2)]
+    assert len(evaluations) == 4 * 600 and all(evaluations)  # RK4: 4 a step, N = 1 only
     close(runs[0].states[:, 0], runs[1].states[:, 0])
     close(runs[0].delta_r[:, 0], runs[1].delta_r[:, 0])
 
