@@ -395,10 +395,10 @@ def _same(a, b) -> bool:
 class _Columns:
     """``method(loop, *arguments)`` of the N-boat loop ``loop`` through straight-line NumPy code (module
     docstring): ``parts``, the names of the loop's attributes whose per-boat arrays are inputs (the rest of
-    them constants); the first ``held`` arguments change seldom (the values that read only them and the
-    loop's constants are computed once per object; ``shared``: :func:`columns_code`'s; ``flows``: the
-    loop's :class:`sailsim.sim.core.FlowsAt`).  Calling it gives the method's value, or None where the
-    generic code must run."""
+    them constants); the first ``held`` arguments change seldom (they are flattened, and the values that
+    read only them and the loop's constants computed, once per object; ``shared``: :func:`columns_code`'s;
+    ``flows``: the loop's :class:`sailsim.sim.core.FlowsAt`).  Calling it gives the method's value, or None
+    where the generic code must run."""
 
     def __init__(self, loop, count: int, method, parts: tuple[str, ...], held: int, shared, flows: FlowsAt):
         self.loop, self.count, self.method, self.parts, self.held = loop, count, method, parts, held
@@ -440,9 +440,9 @@ class _Columns:
         return (*columns_code(call, names, slow, *symbolic, arrays=arrays, shared=self.shared), fixed)
 
     def _held_columns(self, held: tuple):
-        """:func:`_flat`'s columns and structure of the held arguments, kept for the same objects where they
-        are tuples of arrays of the boats (the columns views of them: the same numbers, when changed in
-        place) and None, not lists, dicts or cells (copied numbers)."""
+        """The columns and structure (:func:`_flat`) of the held arguments, kept while the same objects come
+        back: the columns are views of their arrays, so a change in place is seen.  Not kept where a part
+        is a list or a dict (its items may be replaced) or a cell (a number copied out of an array)."""
         kept_held, columns, key = self.held_flat
         if len(kept_held) != len(held) or any(a is not b for a, b in zip(held, kept_held)):
             columns, key = [], []
