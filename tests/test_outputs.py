@@ -63,6 +63,21 @@ def wait_for_the_run(process: subprocess.Popen, out: Path, margin: float = 0.5) 
         time.sleep(0.01)
 
 
+def started(arguments: list[str], sigint, **options) -> subprocess.Popen:
+    """``Popen(arguments)``, the child's SIGINT ignored (``sigint`` SIG_IGN, as in a shell's background job)
+    or not (``signal.default_int_handler``, as at a terminal's prompt), whatever this process's own: the
+    child inherits an ignored signal, and a handled one as the default."""
+    previous = signal.signal(signal.SIGINT, sigint)
+    try:
+        return subprocess.Popen(arguments, **options)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def simulating(scenario: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out", str(out)]
+
+
 def rows_of(path: Path) -> list[list[str]]:
     with path.open() as handle:
         return list(csv.reader(handle))[1:]
@@ -99,9 +114,8 @@ def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
     idle one in the run (as "running"); between, while it reads its file, the interrupt takes the same
     way out as in the imports (main's handler)."""
     scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")  # hours
-    process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
-                                str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+    process = started(simulating(scenario, tmp_path / "out"), signal.default_int_handler,
+                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     if delay == "running":
         wait_for_the_run(process, tmp_path / "out")
     else:
@@ -111,11 +125,28 @@ def test_a_ctrl_c_at_any_moment_is_one_line(tmp_path, delay):
     assert process.returncode == 130 and err.count("\n") == 1 and "interrupted" in err, err
 
 
+def test_a_run_started_with_sigint_ignored_ignores_it_in_the_imports_and_the_run(tmp_path):
+    """A shell's background job starts with SIGINT ignored: a SIGINT while it imports (0.3 s) and one while
+    it runs leave it running; a SIGTERM then stops it as always (one line, exit 130, its rows kept)."""
+    scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")
+    out = tmp_path / "out"
+    process = started(simulating(scenario, out), signal.SIG_IGN, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    process.send_signal(signal.SIGINT)
+    wait_for_the_run(process, out)
+    process.send_signal(signal.SIGINT)
+    wait_for_the_run(process, out)  # 0.1 s more of CPU: still running
+    assert process.poll() is None
+    process.terminate()
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and err.count("\n") == 1 and "interrupted at t = " in err, err
+    assert len(rows_of(out / "trajectory.csv")) >= 1
+
+
 def test_a_sigterm_keeps_the_rows_too(tmp_path):
     scenario = short_reach(tmp_path, t_final=1e5, engine="numpy")
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out",
-                                str(out)], stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(simulating(scenario, out), stderr=subprocess.PIPE, text=True)
     wait_for_the_run(process, out)
     process.terminate()
     _, err = process.communicate(timeout=120)

@@ -39,18 +39,22 @@ def main(argv: list[str] | None = None) -> int:
     A Ctrl-C (or a SIGTERM, as ``timeout`` sends) at any moment is one line and exit 130, after what the
     run computed is written where the command can.  While NumPy, SciPy and the subcommands are imported,
     the signal is held until the imports are done (an import interrupted half-way can swallow the
-    interrupt or break a later import).  NumPy's warnings about overflow or invalid values are not printed
-    (a run that goes non-finite stops and says so itself)."""
+    interrupt or break a later import).  A signal that the process started with ignored (a shell's
+    background job ignores SIGINT) stays ignored throughout.  NumPy's warnings about overflow or invalid
+    values are not printed (a run that goes non-finite stops and says so itself)."""
     if threading.current_thread() is not threading.main_thread():  # signals are the main thread's
         return _run(_parser(), argv)
     held: list[int] = []
-    previous = {signum: signal.signal(signum, lambda signum, frame: held.append(signum))
-                for signum in (signal.SIGINT, signal.SIGTERM)}
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    handled = [signum for signum, handler in previous.items() if handler is not signal.SIG_IGN]
+    for signum in handled:
+        signal.signal(signum, lambda signum, frame: held.append(signum))
     try:
         parser = _parser()
     finally:
         signal.signal(signal.SIGINT, previous[signal.SIGINT])
-        signal.signal(signal.SIGTERM, signal.default_int_handler)
+        if signal.SIGTERM in handled:
+            signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         if held:
             raise KeyboardInterrupt
