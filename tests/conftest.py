@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import signal
 
 import numpy as np
 import pytest
@@ -54,3 +56,15 @@ def assert_one_line_input_error(path, parts, tmp_path, capsys):
         assert part in message
     assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
+
+
+@contextlib.contextmanager
+def children_sigint(handler):
+    """Processes started within get SIGINT ignored (``handler`` SIG_IGN, as in a shell's background job) or
+    not (``signal.default_int_handler``, as at a terminal's prompt), whatever this process's own: a child
+    inherits an ignored signal, and a handled one as the default."""
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)

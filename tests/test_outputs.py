@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import children_sigint
 from sailsim.cli import main
 from sailsim.cli.output import MANIFEST
 from sailsim.io import InputError, scenario_from_dict
@@ -64,14 +65,9 @@ def wait_for_the_run(process: subprocess.Popen, out: Path, margin: float = 0.5) 
 
 
 def started(arguments: list[str], sigint, **options) -> subprocess.Popen:
-    """``Popen(arguments)``, the child's SIGINT ignored (``sigint`` SIG_IGN, as in a shell's background job)
-    or not (``signal.default_int_handler``, as at a terminal's prompt), whatever this process's own: the
-    child inherits an ignored signal, and a handled one as the default."""
-    previous = signal.signal(signal.SIGINT, sigint)
-    try:
+    """``Popen(arguments)``, the child's SIGINT ignored or not (:func:`conftest.children_sigint`)."""
+    with children_sigint(sigint):
         return subprocess.Popen(arguments, **options)
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def simulating(scenario: Path, out: Path) -> list[str]:

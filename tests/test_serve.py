@@ -21,6 +21,7 @@ import pynmea2
 import pytest
 from websockets.asyncio.client import connect
 
+from conftest import children_sigint
 from sailsim.analysis.step_response import step_metrics, step_scenario
 from sailsim.cli import main
 from sailsim.control import Command
@@ -378,25 +379,26 @@ def test_a_served_run_stopped_by_ctrl_c_replays_with_sailsim_simulate(tmp_path):
     out = tmp_path / "served"
 
     async def session():
-        process = await asyncio.create_subprocess_exec(
-            sys.executable,
-            "-m",
-            "sailsim",
-            "serve",
-            str(scenario_file),
-            "--nmea",
-            f"tcp://{LOOPBACK}:0",
-            "--commands",
-            f"udp://{LOOPBACK}:0",
-            "--speed",
-            "40",
-            "--stale",
-            "2",
-            "--out",
-            str(out),
-            stderr=asyncio.subprocess.PIPE,
-            stdout=asyncio.subprocess.PIPE,
-        )
+        with children_sigint(signal.default_int_handler):  # stopped by SIGINT, even from a background job
+            process = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "sailsim",
+                "serve",
+                str(scenario_file),
+                "--nmea",
+                f"tcp://{LOOPBACK}:0",
+                "--commands",
+                f"udp://{LOOPBACK}:0",
+                "--speed",
+                "40",
+                "--stale",
+                "2",
+                "--out",
+                str(out),
+                stderr=asyncio.subprocess.PIPE,
+                stdout=asyncio.subprocess.PIPE,
+            )
         banner = (await asyncio.wait_for(process.stderr.readline(), 60)).decode()
         assert "serving" in banner, banner
         tcp = int(banner.split("tcp://127.0.0.1:")[1].split(";")[0])
@@ -589,3 +591,30 @@ def test_bad_endpoints_and_a_port_in_use_are_one_line_errors(capsys):
         assert main(["serve", beam_reach, *options]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
+
+
+def test_a_server_started_with_sigint_ignored_serves_on_until_a_sigterm(tmp_path):
+    """A shell's background job starts with SIGINT ignored: the server leaves it so, as sailsim's other
+    commands do (still serving a second after one), and stops cleanly on a SIGTERM."""
+    scenario_file = tmp_path / "case.toml"
+    scenario_file.write_text(
+        scenario_to_toml(step_scenario(times=(0.0,), headings=(math.pi / 2,), t_final=1200.0))
+    )
+
+    async def session():
+        with children_sigint(signal.SIG_IGN):
+            process = await asyncio.create_subprocess_exec(
+                sys.executable, "-m", "sailsim", "serve", str(scenario_file), "--nmea", f"tcp://{LOOPBACK}:0",
+                "--commands", f"udp://{LOOPBACK}:0", "--speed", "40",
+                stderr=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE)
+        banner = (await asyncio.wait_for(process.stderr.readline(), 60)).decode()
+        assert "serving" in banner, banner
+        process.send_signal(signal.SIGINT)
+        with pytest.raises(TimeoutError):  # the server stops within milliseconds of a signal it takes
+            await asyncio.wait_for(asyncio.shield(process.wait()), 1.0)
+        process.terminate()
+        _, err = await asyncio.wait_for(process.communicate(), 60)
+        return process.returncode, banner + err.decode()
+
+    code, log = asyncio.run(asyncio.wait_for(session(), 120))
+    assert code == 0 and "stopped at t = " in log, log

@@ -109,6 +109,8 @@ def run(args) -> int:
 async def _serve(server, args) -> int:
     loop = asyncio.get_running_loop()
     for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is signal.SIG_IGN:  # ignored since the start (a background job): kept so
+            continue
         try:
             loop.add_signal_handler(signum, server.stop)
         except (NotImplementedError, RuntimeError):  # not on this platform: Ctrl-C raises KeyboardInterrupt
