@@ -71,6 +71,7 @@ def started(arguments: list[str], sigint, **options) -> subprocess.Popen:
 
 
 def simulating(scenario: Path, out: Path) -> list[str]:
+    """The command line of ``sailsim simulate scenario --out out`` in this Python."""
     return [sys.executable, "-m", "sailsim", "simulate", str(scenario), "--out", str(out)]
 
 
