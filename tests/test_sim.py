@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -197,3 +200,16 @@ def test_a_boat_without_six_dof_numbers_gets_their_defaults(model):
         )
     )
     assert result.success and result["u"][-1] > 0.5
+
+
+def test_the_engines_import_scipy_integrate_only_for_a_scipy_run():
+    """``scipy.integrate`` (some 0.6 s to import) comes with the first run on scipy, not with sailsim's
+    engines: a sweep's or a polar's worker, a run on the batched or JAX engines does not need it."""
+    code = ("import dataclasses, sys, sailsim.sim, sailsim.analysis.sweep, sailsim.analysis.polar\n"
+            "from sailsim.io import load_scenario\n"
+            "before = 'scipy.integrate' in sys.modules\n"
+            "scenario = dataclasses.replace(load_scenario(sys.argv[1]), t_final=1.0)\n"
+            "print(before, sailsim.sim.simulate(scenario).success, 'scipy.integrate' in sys.modules)")
+    run = subprocess.run([sys.executable, "-c", code, str(EXAMPLES / "beam_reach.toml")], capture_output=True,
+                         text=True, check=True, env={**os.environ, "SAILSIM_ENGINE": "numpy"})
+    assert run.stdout.split() == ["False", "True", "True"], run.stderr

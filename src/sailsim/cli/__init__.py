@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     import numpy  # noqa: F401  (the slow imports, here, while a signal is held)
+    import scipy.integrate  # noqa: F401  (which sailsim itself imports at a scipy run's start)
 
     return build_parser()
 

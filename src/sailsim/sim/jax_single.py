@@ -22,7 +22,6 @@ import functools
 import math
 
 import numpy as np
-import scipy.integrate
 
 from . import watch
 from .jax_backend import _build, _jax, _split
@@ -34,9 +33,7 @@ __all__ = ["RUNNING", "DONE", "TOO_SMALL", "NON_FINITE", "BUDGET", "BAD_COMMAND"
 #: Segment outcomes (``WATCHED``: a verdict of :func:`sailsim.sim.watch.watch`).
 RUNNING, DONE, TOO_SMALL, NON_FINITE, BUDGET, BAD_COMMAND, EVENT, WATCHED = range(8)
 
-_RK45 = scipy.integrate.RK45
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # scipy's step-size control (scipy.integrate._ivp.rk)
-_EXPONENT = -1.0 / (_RK45.error_estimator_order + 1)
 _DATA = ("boat", "environment", "wind", "current", "controller", "actuators", "sensors")
 
 
@@ -120,7 +117,9 @@ def _compiled(static: tuple, skeleton, layout):
     """The jitted integrator for a loop's static attributes, data skeleton and packed layout."""
     jax = _jax()
     jnp, lax = jax.numpy, jax.lax
-    A, B, C, E, P = (np.asarray(getattr(_RK45, name)) for name in ("A", "B", "C", "E", "P"))
+    pair = watch.dopri5()
+    A, B, C, E, P = (np.asarray(getattr(pair, name)) for name in ("A", "B", "C", "E", "P"))
+    exponent = -1.0 / (pair.error_estimator_order + 1)
     # the six stages, then f_new = f(t + h, y_new) as a seventh whose row is B (the pair is FSAL): one loop
     STAGES = jnp.asarray(np.vstack([np.pad(A, ((0, 0), (0, 7 - A.shape[1]))), np.pad(B, (0, 7 - B.size))]))
     NODES = jnp.asarray(np.append(C, 1.0))
@@ -168,7 +167,7 @@ def _compiled(static: tuple, skeleton, layout):
                 scale = atol + jnp.maximum(jnp.abs(y), jnp.abs(y_new)) * rtol
                 error_norm = jnp.sqrt(jnp.mean((h * (E @ K) / scale) ** 2))
                 accepted = error_norm < 1.0
-                factor = SAFETY * error_norm ** _EXPONENT  # Python's min and max, as scipy's (a NaN loses)
+                factor = SAFETY * error_norm ** exponent  # Python's min and max, as scipy's (a NaN loses)
                 growth = jnp.where(error_norm == 0.0, MAX_FACTOR,
                                    jnp.where(factor < MAX_FACTOR, factor, MAX_FACTOR))
                 grown = h * jnp.where(rejected, jnp.minimum(1.0, growth), growth)

@@ -16,7 +16,6 @@ import os
 import time
 
 import numpy as np
-import scipy.integrate
 
 from ..control import scenario_controller
 from ..control.interface import Command, check_command, sample_grid
@@ -24,7 +23,6 @@ from ..environment import current_model, wind_series
 from ..io import InputError, as_scenario
 from ..models import get_model
 from ..presets import complete_six_dof
-from ..scenario import SOLVER_METHODS
 from . import jax_single, watch
 from .core import EVENTS, Loop, event_message
 from .result import Result, trajectory_columns
@@ -32,11 +30,17 @@ from .straight import NAMESPACE, StraightLoop, compiled
 
 __all__ = ["Run", "simulate", "output_times", "initial_plant_state"]
 
-_SOLVERS = {name: getattr(scipy.integrate, name) for name in SOLVER_METHODS}
-
 # the watch of every accepted RK45 step, through straight-line code
 _H_RHO = compiled(lambda h, K, y_old, y_new: watch.h_rho(h, K, y_old, y_new, NAMESPACE))
 _WATCH = compiled(lambda run, counts, t, h, tries, hr: watch.watch(counts, t, h, tries, hr, run, NAMESPACE))
+
+
+def _solver_class(method: str):
+    """scipy's solver of ``[solver] method`` (:data:`sailsim.scenario.SOLVER_METHODS`), ``scipy.integrate``
+    imported at the first run that needs it (as :func:`sailsim.sim.watch.dopri5`)."""
+    import scipy.integrate
+
+    return getattr(scipy.integrate, method)
 
 
 def output_times(t_final: float, output_dt: float) -> np.ndarray:
@@ -223,7 +227,7 @@ class Run:
                 return self.success
         scenario = self.scenario
         method = scenario.solver.method
-        solver_class = _SOLVERS[method]
+        solver_class = _solver_class(method)
         while self.success:
             key = round(self.t, 12)
             due = self.t > 0.0 and self.sampled_at != self.t
@@ -290,7 +294,7 @@ class Run:
             self.success, self.event, self.message = (False, EVENTS[code],
                                                       event_message(code, t, state, self.loop))
             return False
-        if isinstance(solver, scipy.integrate.RK45):
+        if isinstance(solver, watch.dopri5()):
             h = solver.h_previous
             hr = float(_H_RHO(h, solver.K, solver.y_old, solver.y))
             counts, verdict = _WATCH(self.limits, self.watched, t, h, self.steps, hr)

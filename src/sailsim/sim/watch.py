@@ -19,8 +19,8 @@ traced), on a :data:`FIELDS` vector carried through the run, and stop with :func
   accepted steps far finer than smooth dynamics need.  For a smooth right-hand side the local error
   scales as ``h^5``, so the step tried after a rejection (``0.9 err^(-1/5)`` of the last, Hairer, Norsett
   and Wanner section II.4) passes and rejections stay below acceptances.  And a smooth mode ``lambda``
-  alone holds the step where the pair's error estimate, ``ERROR_CONSTANT (h lambda)^5`` of the state
-  (its series, computed from the tableau), reaches ``rtol``: ``h |lambda| = (rtol / ERROR_CONSTANT)^(1/5)``
+  alone holds the step where the pair's error estimate, ``C (h lambda)^5`` of the state (``C`` of
+  :func:`error_constant`, from the tableau), reaches ``rtol``: ``h |lambda| = (rtol / C)^(1/5)``
   (about 1 at the default rtol, as the examples' steps show); steps a hundred times finer than that and
   than ``max_step`` are held by what the Jacobian does not see.  Either way the right-hand side is not
   smooth at the step's scale (a controller switching at every step, as saturated high gains chatter, or a
@@ -32,11 +32,13 @@ traced), on a :data:`FIELDS` vector carried through the run, and stop with :func
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-import scipy.integrate
 
 __all__ = ["FIELDS", "OK", "STIFF", "ROUGH", "PACE", "EVENTS", "EDGE", "STREAK", "RELIEF", "EVERY", "WINDOW",
-           "COSTLY", "FINER", "ERROR_CONSTANT", "start", "h_rho", "smooth_h_lambda", "watch", "message"]
+           "COSTLY", "FINER", "dopri5", "error_constant", "start", "h_rho", "smooth_h_lambda", "watch",
+           "message"]
 
 #: The watched counts, in the carried vector's order: accepted steps, DOPRI5's streak past the edge and
 #: steps below it in a row, then the tries and accepted steps at the start of the present window, the
@@ -55,13 +57,28 @@ COSTLY = 10 * WINDOW
 #: How many times finer than both ``max_step`` and a smooth mode's step a step is "fine".
 FINER = 100.0
 
-_LAST_STAGE = np.asarray(scipy.integrate.RK45.A)[-1]  # the sixth stage's row of the tableau (its node is 1)
+@functools.cache
+def dopri5():
+    """scipy's ``RK45``, the Dormand-Prince pair whose tableau the watch and the compiled integrator read,
+    imported at the first use: ``scipy.integrate`` takes some 0.6 s to import, which a process that runs
+    only the batched or JAX engines does not need."""
+    import scipy.integrate
+
+    return scipy.integrate.RK45
 
 
-def _error_constant(z: float = 1e-2) -> float:
+@functools.cache
+def _last_stage() -> np.ndarray:
+    """The sixth stage's row of the tableau (its node is 1)."""
+    return np.asarray(dopri5().A)[-1]
+
+
+@functools.cache
+def error_constant(z: float = 1e-2) -> float:
     """``|E K| / z^5`` of the pair on ``y' = lambda y`` at ``z = h lambda`` small: its error estimate's
-    leading coefficient (about 8.05e-4)."""
-    tableau = scipy.integrate.RK45
+    leading coefficient (about 8.05e-4), the estimate about ``error_constant() (h lambda)^5`` of the
+    state."""
+    tableau = dopri5()
     K = np.zeros(7)
     K[0] = z
     for s in range(1, 6):
@@ -70,13 +87,9 @@ def _error_constant(z: float = 1e-2) -> float:
     return abs(float(tableau.E @ K)) / z**5
 
 
-#: The Dormand-Prince pair's error estimate is about ``ERROR_CONSTANT (h lambda)^5`` of the state.
-ERROR_CONSTANT = _error_constant()
-
-
 def smooth_h_lambda(rtol):
     """``h |lambda|`` at which a smooth mode's estimated local error reaches ``rtol``."""
-    return (rtol / ERROR_CONSTANT) ** 0.2
+    return (rtol / error_constant()) ** 0.2
 
 
 def start() -> np.ndarray:
@@ -87,7 +100,7 @@ def start() -> np.ndarray:
 def h_rho(h, K, y_old, y_new, xp=np):
     """``h rho`` of one accepted Dormand-Prince step of ``h`` (s) from ``y_old`` to ``y_new`` ``(m,)``, its
     stages ``K`` ``(7, m)`` (the seventh ``f(t + h, y_new)``); 0 where the two points coincide."""
-    y_stage = y_old + h * (xp.asarray(_LAST_STAGE) @ K[:-2])
+    y_stage = y_old + h * (xp.asarray(_last_stage()) @ K[:-2])
     distance = xp.sqrt(xp.sum((y_new - y_stage) ** 2))
     spread = xp.sqrt(xp.sum((K[-1] - K[-2]) ** 2))
     return xp.where(distance > 0.0, h * spread / xp.where(distance > 0.0, distance, 1.0), 0.0)
