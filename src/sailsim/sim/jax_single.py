@@ -117,17 +117,20 @@ def _compiled(static: tuple, skeleton, layout):
     """The jitted integrator for a loop's static attributes, data skeleton and packed layout."""
     jax = _jax()
     jnp, lax = jax.numpy, jax.lax
-    pair = watch.dopri5()
-    A, B, C, E, P = (np.asarray(getattr(pair, name)) for name in ("A", "B", "C", "E", "P"))
-    exponent = -1.0 / (pair.error_estimator_order + 1)
-    # the six stages, then f_new = f(t + h, y_new) as a seventh whose row is B (the pair is FSAL): one loop
-    STAGES = jnp.asarray(np.vstack([np.pad(A, ((0, 0), (0, 7 - A.shape[1]))), np.pad(B, (0, 7 - B.size))]))
-    NODES = jnp.asarray(np.append(C, 1.0))
-    B, E, P = (jnp.asarray(x) for x in (B, E, P))
     from .core import Loop
 
     def run(params, hold, y0, starts, ends, horizons, measures, samples, ks, n_seg, out_times, n_out, rtol,
             atol, max_step, budget, t_final, max_steps, tries, watched):
+        # the tableau read as the run is traced (a program loaded from the store needs no scipy)
+        pair = watch.dopri5()
+        A, B, C, E, P = (np.asarray(getattr(pair, name)) for name in ("A", "B", "C", "E", "P"))
+        exponent = -1.0 / (pair.error_estimator_order + 1)
+        # the six stages, then f_new = f(t + h, y_new) as a seventh whose row is B (the pair is FSAL): one
+        # loop
+        rows_of_b = np.pad(B, (0, 7 - B.size))
+        STAGES = jnp.asarray(np.vstack([np.pad(A, ((0, 0), (0, 7 - A.shape[1]))), rows_of_b]))
+        NODES = jnp.asarray(np.append(C, 1.0))
+        B, E, P = (jnp.asarray(x) for x in (B, E, P))
         loop = object.__new__(Loop)
         loop.__dict__.update(static)
         loop.__dict__.update(zip(_DATA, _build(skeleton, iter(_unpack(jnp, params, layout)))))
