@@ -125,10 +125,9 @@ def _compiled(static: tuple, skeleton, layout):
         pair = watch.dopri5()
         A, B, C, E, P = (np.asarray(getattr(pair, name)) for name in ("A", "B", "C", "E", "P"))
         exponent = -1.0 / (pair.error_estimator_order + 1)
-        # the six stages, then f_new = f(t + h, y_new) as a seventh whose row is B (the pair is FSAL): one
-        # loop
-        rows_of_b = np.pad(B, (0, 7 - B.size))
-        STAGES = jnp.asarray(np.vstack([np.pad(A, ((0, 0), (0, 7 - A.shape[1]))), rows_of_b]))
+        # the six stages, then f_new = f(t + h, y_new) as a seventh whose row is B (FSAL): one loop
+        STAGES = jnp.asarray(np.vstack([np.pad(A, ((0, 0), (0, 7 - A.shape[1]))),
+                                        np.pad(B, (0, 7 - B.size))]))
         NODES = jnp.asarray(np.append(C, 1.0))
         B, E, P = (jnp.asarray(x) for x in (B, E, P))
         loop = object.__new__(Loop)
