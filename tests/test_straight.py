@@ -29,7 +29,8 @@ def elementary(x, n):
     xp = namespace(x)
     clipped = xp.clip(x, -1.0, 1.0)
     return {
-        "arithmetic": (x + 1.5) * x - x / 3.0 + x**2 - 2.0**x + x % 0.7 + xp.abs(x) ** 1.5 + x**3,
+        "arithmetic": (x + 1.5) * x - x / 3.0 + x**2 + x % 0.7,
+        "powers": xp.stack([2.0**x, xp.abs(x) ** 1.5, x**3]),
         "roots": xp.where(x == 0.0, -0.0, xp.abs(x)) ** 0.5 + xp.where(x == 0.0, 1.0, x) ** -1,
         "functions": xp.sqrt(xp.abs(x)) + xp.sin(x) * xp.cos(x) + xp.atan2(x, 1.0 - x) + xp.asin(clipped)
         + xp.hypot(x, 2.0) + xp.copysign(1.0, x) + xp.exp(clipped) + xp.tanh(x),
@@ -49,13 +50,14 @@ def elementary(x, n):
 
 
 def same(out: dict, expected: dict) -> None:
-    """IEEE arithmetic gives NumPy's numbers bit for bit; the C library's elementary functions may differ
-    from NumPy's by an ulp or two, BLAS's products add in their own order."""
+    """IEEE arithmetic gives NumPy's numbers bit for bit; the C library's elementary functions (a power
+    of a float included) may differ from NumPy's by an ulp or two (NumPy's AVX-512 loops do for some 5 % of
+    arguments of a power, exp or arctan2, 38 % of tanh's), BLAS's products add in their own order."""
     assert out.keys() == expected.keys()
     for name, value in expected.items():
         assert out[name].dtype == value.dtype, name
         assert out[name].shape == value.shape, name
-        if name in ("functions", "matmul"):
+        if name in ("functions", "powers", "matmul"):
             np.testing.assert_array_max_ulp(out[name], value, maxulp=4)
         else:
             np.testing.assert_array_equal(out[name], value, err_msg=name)
@@ -312,5 +314,7 @@ def test_a_boat_of_other_foils_runs_straight_with_the_generic_numbers(foils):
     generic.straight = generic.loop
     generic.advance(scenario.t_final)
     expected, result = generic.result(), simulate(scenario)
+    # bit for bit where NumPy's elementary functions are the C library's; where they are not (its AVX-512
+    # loops) their ulps through the stall's look-ups move RK45's steps a little: seen 5e-9 m in y
     for column in expected.names:
-        np.testing.assert_allclose(result[column], expected[column], rtol=1e-9, atol=1e-9, err_msg=column)
+        np.testing.assert_allclose(result[column], expected[column], rtol=1e-7, atol=1e-8, err_msg=column)

@@ -164,8 +164,14 @@ def test_a_worker_killed_in_a_chunk_loses_and_duplicates_nothing(reference, clus
 def test_a_client_killed_and_restarted_resumes_to_the_same_file(reference, cluster, tmp_path):
     """The client, a process of its own running ``sailsim sweep`` (forked from the server of
     forked_workers rather than a new interpreter: the same command, in some 0.1 s instead of 2 to 4 s), gets
-    SIGKILL in the middle of the sweep; the command run again resumes to the in-process file."""
-    path, expected = reference
+    SIGKILL in the middle of the sweep; the command run again resumes to the in-process file of its chunks
+    of one case, whose numbers are those of chunks of three (to an ulp: one boat runs on floats, three on
+    NumPy's arrays, whose AVX-512 loops for a power or an exponential may differ from the C library's)."""
+    path, of_three = reference
+    run_sweep(load_sweep(path), tmp_path / "alone", chunk_size=1)
+    expected = (tmp_path / "alone" / "results.csv").read_bytes()
+    read = [pd.read_csv(io.BytesIO(data)) for data in (expected, of_three)]
+    pd.testing.assert_frame_equal(*read, check_exact=False, rtol=1e-12, atol=1e-12)
     out = tmp_path / "out"
     args = ["sweep", str(path), "--out", str(out), "--chunk-size", "1", "--scheduler",
             cluster.scheduler_address]
