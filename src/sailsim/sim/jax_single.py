@@ -35,6 +35,10 @@ RUNNING, DONE, TOO_SMALL, NON_FINITE, BUDGET, BAD_COMMAND, EVENT, WATCHED = rang
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # scipy's step-size control (scipy.integrate._ivp.rk)
 _DATA = ("boat", "environment", "wind", "current", "controller", "actuators", "sensors")
+#: XLA's options for the one-boat program: on a CPU, XLA's older loop emitter for its fused operations
+#: (the newer, of MLIR, took twice the time to compile this program of many small operations, and runs it
+#: no faster: ``benchmarks/first_call.py``); ignored by other backends
+COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
 def _pack(leaves):
@@ -225,4 +229,4 @@ def _compiled(static: tuple, skeleton, layout):
             lambda c: (c[0] < n_seg) & (c[4] == DONE), next_segment, carry)
         return y, hold, t, status, rows, j, bad, steps, loop.event(y)[0], watched, verdict, h, hr
 
-    return Program(jax.jit(run), (__name__, static, skeleton, layout))
+    return Program(jax.jit(run), (__name__, static, skeleton, layout), COMPILER_OPTIONS)

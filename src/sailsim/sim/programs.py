@@ -95,10 +95,13 @@ def store_directory() -> str | None:
 class Program:
     """``jitted`` (a ``jax.jit`` function of arrays and pytrees of arrays) called through the store: the
     same outputs, bit for bit.  ``parts``: what the traced program is made of besides its arguments'
-    kinds (a tuple for :func:`describe`)."""
+    kinds (a tuple for :func:`describe`); ``compiler_options``: XLA's for its compilation, loaded or not
+    (the persistent cache's key includes them; the stored export does not), unless it is called inside
+    another trace (JAX takes options for a whole program only)."""
 
-    def __init__(self, jitted, parts):
-        self.jitted, self.parts = jitted, parts
+    def __init__(self, jitted, parts, compiler_options=None):
+        self.jitted, self.parts, self.compiler_options = jitted, parts, compiler_options
+        self.whole = None  # ``jitted`` with the compiler options, made at the first call
         self.runners: dict = {}  # an argument signature -> (the jitted call of the export, output tree)
 
     def __call__(self, *args, **keywords):
@@ -112,12 +115,15 @@ class Program:
         if runner is None:
             runner = self.runners[signature] = self._runner(jax, signature, leaves, tree)
         if runner is False:
-            return self.jitted(*args, **keywords)
+            if self.whole is None:
+                self.whole = (self.jitted if self.compiler_options is None
+                              else jax.jit(self.jitted, compiler_options=self.compiler_options))
+            return self.whole(*args, **keywords)
         call, out_tree = runner
         return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
 
     def __getattr__(self, name):  # the jitted function's other attributes: lower, trace, eval_shape
-        if name in ("jitted", "parts", "runners"):
+        if name in ("jitted", "parts", "compiler_options", "whole", "runners"):
             raise AttributeError(name)
         return getattr(self.jitted, name)
 
@@ -153,7 +159,7 @@ class Program:
             # a program called with them (a functional env's next step) has the same key in every process
             loaded = jax.export.deserialize(serialized), out_trees[0]
         exported, out_tree = loaded
-        return jax.jit(exported.call), out_tree
+        return jax.jit(exported.call, compiler_options=self.compiler_options), out_tree
 
 
 def _kind(leaf):
