@@ -7,13 +7,20 @@ each; a process times its first call only (sailsim and JAX imported before it). 
 compiled one-boat engine (100 s), the same with a controller class of the user's own (this script's
 :class:`HoldHeading`), the 900 s mission of ``examples/upwind_beat.toml``, 1,000 boats of the
 Fig. 4 closed loop on the batched JAX engine (5 s, RK4 at 0.05 s, the controller sampled every step), and
-the reset and first step of the Heading environment's 64 boats (``vector_functions``).  Wall clock on a
-shared machine: the load average is printed at the start and the end.
+the reset and first step of the Heading environment's 64 boats (``vector_functions``).
+
+A second table: the first call of the one-boat cases (and of the 360 s course in gusts and a tide of
+``examples/gusty_course.toml``) on a cold compilation cache (a process's own empty one, store off, as on
+a fresh machine), compiled with sailsim's options for the one-boat program
+(``sailsim.sim.jax_single.COMPILER_OPTIONS``: XLA's older loop emitter on a CPU) and, the baseline, with
+XLA's defaults (its newer emitter), three of each, alternately.  Wall clock on a shared machine: the load
+average is printed at the start and the end.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import statistics
 import subprocess
@@ -31,6 +38,8 @@ CASES = {
     "batch": "Fig. 4 closed loop, 1,000 boats, batched JAX engine, 5 s",
     "env": "Heading environment, 64 boats: reset and one step",
 }
+COLD = {"fig4": CASES["fig4"], "mission": CASES["mission"],
+        "gusty": "the 360 s course in gusts and a tide (gusty_course.toml), one boat"}
 
 
 class HoldHeading:
@@ -70,6 +79,9 @@ def first_call(case: str):
     if case == "user":
         scenario = compiled(load_scenario(EXAMPLES / "step_response.toml"))
         return lambda: simulate(scenario, controller=HoldHeading(0.3))
+    if case == "gusty":
+        scenario = compiled(load_scenario(EXAMPLES / "gusty_course.toml"))
+        return lambda: simulate(scenario)
     if case == "mission":
         scenario = compiled(dataclasses.replace(load_scenario(EXAMPLES / "upwind_beat.toml"), t_final=900.0))
         return lambda: simulate(scenario)
@@ -95,18 +107,39 @@ def first_call(case: str):
     return reset_and_step
 
 
-def child(case: str) -> None:
+def child(case: str, options: str) -> None:
     call = first_call(case)
+    if options == "defaults":
+        from sailsim.sim import jax_single
+
+        jax_single.COMPILER_OPTIONS = None  # read as the program is made, at the first call
     started = time.perf_counter()
     call()
-    print(time.perf_counter() - started)
+    first = time.perf_counter() - started
+    again = []  # the compiled program's own time: the best of three more calls
+    for _ in range(3 if options != "first" else 0):
+        started = time.perf_counter()
+        call()
+        again.append(time.perf_counter() - started)
+    print(first, min(again, default=math.nan))
 
 
-def timed(case: str, store: str) -> float:
-    """The first call's wall time (s) in a new process with ``SAILSIM_PROGRAMS=store``."""
-    done = subprocess.run([sys.executable, __file__, "--child", case], capture_output=True, text=True,
-                          check=True, env={**os.environ, "SAILSIM_PROGRAMS": store}, timeout=600)
-    return float(done.stdout.split()[-1])
+def timed(case: str, store: str, options: str = "first", cache: str | None = None) -> tuple[float, float]:
+    """The first call's wall time (s) in a new process with ``SAILSIM_PROGRAMS=store``, and the best of
+    three more (NaN for ``options = "first"``: sailsim's options, the first call only); the one-boat
+    program compiled with ``options`` (``"sailsim"``'s or XLA's ``"defaults"``), JAX's compilation cache in
+    ``cache`` (else the default)."""
+    env = {**os.environ, "SAILSIM_PROGRAMS": store, **({"SAILSIM_CACHE": cache} if cache else {})}
+    done = subprocess.run([sys.executable, __file__, "--child", case, options], capture_output=True,
+                          text=True, check=True, env=env, timeout=600)
+    first, again = done.stdout.split()[-2:]
+    return float(first), float(again)
+
+
+def cold(case: str, options: str) -> tuple[float, float]:
+    """:func:`timed` on an empty compilation cache of its own, the store off."""
+    with tempfile.TemporaryDirectory() as cache:
+        return timed(case, "off", options, cache)
 
 
 def main() -> None:
@@ -117,8 +150,8 @@ def main() -> None:
             timed(case, store)  # fills JAX's cache and the store
             kept, traced = [], []
             for _ in range(3):
-                kept.append(timed(case, store))
-                traced.append(timed(case, "off"))
+                kept.append(timed(case, store)[0])
+                traced.append(timed(case, "off")[0])
             on, off = statistics.median(kept), statistics.median(traced)
             rows.append((title, f"{on:.2f} s", f"{off:.2f} s", f"{off / on:.1f}x"))
     print(f"load average {load[0]:.2f} at the start, {os.getloadavg()[0]:.2f} at the end, "
@@ -128,10 +161,26 @@ def main() -> None:
     print("| --- | --- | --- | --- |")
     for row in rows:
         print("| " + " | ".join(row) + " |")
+    rows = []
+    for case, title in COLD.items():
+        ours, defaults = [], []
+        for _ in range(3):
+            ours.append(cold(case, "sailsim"))
+            defaults.append(cold(case, "defaults"))
+        (on, run_on), (off, run_off) = ([statistics.median(x) for x in zip(*calls)]
+                                        for calls in (ours, defaults))
+        rows.append((title, f"{on:.2f} s (then {1e3 * run_on:.1f} ms)",
+                     f"{off:.2f} s (then {1e3 * run_off:.1f} ms)", f"{off / on:.1f}x"))
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+    print("| first compiled call, cold compilation cache (median of 3; then: a later call) "
+          "| sailsim's options | XLA's defaults | ratio of first calls |")
+    print("| --- | --- | --- | --- |")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--child"]:
-        child(sys.argv[2])
+        child(sys.argv[2], sys.argv[3])
     else:
         main()
