@@ -286,6 +286,25 @@ def test_the_store_keeps_its_most_recently_used_programs(tmp_path, monkeypatch):
     assert first.exists() and not second.exists() and len(list(tmp_path.iterdir())) == 2
 
 
+def test_compiler_options_reach_xla_traced_or_loaded_and_are_left_out_inside_another_trace(tmp_path,
+                                                                                          monkeypatch):
+    """A program's compiler options are XLA's for its compilation, the store off or on (the program then
+    loaded): an option XLA does not know fails the call, the one-boat program's own give the plain jit's
+    numbers; inside another trace (``jax.vmap``) they are left out, as JAX takes options for a whole
+    program only, and the program runs."""
+    x = np.linspace(0.0, 1.0, 4)
+    unknown = {"xla_no_such_option": True}
+    for store in ("off", str(tmp_path)):
+        monkeypatch.setenv("SAILSIM_PROGRAMS", store)
+        with pytest.raises(jax.errors.JaxRuntimeError, match="xla_no_such_option"):
+            programs.Program(jax.jit(toy), ("toy", "unknown", store), unknown)(x, 1.5)
+        ours = programs.Program(jax.jit(toy), ("toy", "ours", store), jax_single.COMPILER_OPTIONS)
+        assert np.array_equal(ours(x, 1.5)["sine"], jax.jit(toy)(x, 1.5)["sine"])
+    assert any(tmp_path.iterdir())  # the second round's programs were stored
+    inside = jax.vmap(programs.Program(jax.jit(toy), ("toy", "unknown"), unknown), in_axes=(0, None))
+    assert np.array_equal(inside(np.stack([x, x]), 1.5)["sine"][1], jax.jit(toy)(x, 1.5)["sine"])
+
+
 def test_a_store_that_cannot_be_written_leaves_nothing_and_runs(tmp_path, monkeypatch):
     """The store's file not put in place (a full disk, say): the program runs all the same, with the plain
     jit's outputs, and no part-written file is left in the store."""
