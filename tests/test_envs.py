@@ -276,6 +276,7 @@ def functional():
     return (func, *vector_functions(func, 3))
 
 
+@pytest.mark.xdist_group("functional")  # one worker: the fixture's programs compiled once
 def test_functional_env_is_the_numpy_env_traced(functional):
     """Given the same draws, the JAX functional form steps the episodes of the NumPy core to 1e-9, noise,
     gusts, servo and 4-DOF included, jitted and vmapped (through the vector step), to the truncation."""
@@ -289,12 +290,15 @@ def test_functional_env_is_the_numpy_env_traced(functional):
     numpy_state = core.start(u, seed)
     jnp = jax.numpy
     state = jax.jit(jax.vmap(lambda a, b: core.start(a[None], b[None])))(jnp.asarray(u), jnp.asarray(seed))
-    state, key = VectorState(state, jnp.zeros(3, dtype=bool)), jax.random.PRNGKey(0)
+    # committed to the device, as the step's own outputs are: the step of every call, and of the next test,
+    # is one compiled program (XLA compiles another for arrays not committed: 2.7 s here)
+    state = jax.device_put(VectorState(state, jnp.zeros(3, dtype=bool)), jax.devices()[0])
+    key = jax.random.PRNGKey(0)
     error = 0.0
     for _ in range(4):
         action = rng.uniform(-1, 1, (3, 1))
         new_numpy = core.step(numpy_state, action)
-        state, observation, reward, terminated, truncated = step(state, jnp.asarray(action), key)
+        state, observation, reward, terminated, truncated = step(state, action, key)
         error = max(error, np.abs(np.asarray(observation) - core.observe(new_numpy)).max(),
                     np.abs(np.asarray(reward) - core.reward(numpy_state, new_numpy)).max())
         numpy_state = new_numpy
@@ -302,6 +306,7 @@ def test_functional_env_is_the_numpy_env_traced(functional):
     assert error <= 1e-9 and np.all(np.asarray(truncated)) and not np.any(np.asarray(terminated))
 
 
+@pytest.mark.xdist_group("functional")
 def test_functional_vector_autoresets_on_the_next_step(functional, monkeypatch):
     """vector_functions: Gymnasium's next-step autoreset.  Gymnasium's FunctionalJaxEnv runs the FuncEnv
     (``transform(jax.jit)``), twice: the second environment (no program in memory, as in a new process)
