@@ -107,7 +107,7 @@ def first_call(case: str):
     return reset_and_step
 
 
-def child(case: str, options: str) -> None:
+def child(case: str, options: str, more: int) -> None:
     call = first_call(case)
     if options == "defaults":
         from sailsim.sim import jax_single
@@ -116,30 +116,30 @@ def child(case: str, options: str) -> None:
     started = time.perf_counter()
     call()
     first = time.perf_counter() - started
-    again = []  # the compiled program's own time: the best of three more calls
-    for _ in range(3 if options != "first" else 0):
+    again = []  # the compiled program's own time: the best of the calls after the first
+    for _ in range(more):
         started = time.perf_counter()
         call()
         again.append(time.perf_counter() - started)
     print(first, min(again, default=math.nan))
 
 
-def timed(case: str, store: str, options: str = "first", cache: str | None = None) -> tuple[float, float]:
+def timed(case: str, store: str, options: str = "sailsim", cache: str | None = None,
+          more: int = 0) -> tuple[float, float]:
     """The first call's wall time (s) in a new process with ``SAILSIM_PROGRAMS=store``, and the best of
-    three more (NaN for ``options = "first"``: sailsim's options, the first call only); the one-boat
-    program compiled with ``options`` (``"sailsim"``'s or XLA's ``"defaults"``), JAX's compilation cache in
-    ``cache`` (else the default)."""
+    ``more`` calls after it (NaN for none); the one-boat program compiled with ``options`` (``"sailsim"``'s
+    or XLA's ``"defaults"``), JAX's compilation cache in ``cache`` (else the default)."""
     env = {**os.environ, "SAILSIM_PROGRAMS": store, **({"SAILSIM_CACHE": cache} if cache else {})}
-    done = subprocess.run([sys.executable, __file__, "--child", case, options], capture_output=True,
-                          text=True, check=True, env=env, timeout=600)
+    done = subprocess.run([sys.executable, __file__, "--child", case, options, str(more)],
+                          capture_output=True, text=True, check=True, env=env, timeout=600)
     first, again = done.stdout.split()[-2:]
     return float(first), float(again)
 
 
 def cold(case: str, options: str) -> tuple[float, float]:
-    """:func:`timed` on an empty compilation cache of its own, the store off."""
+    """:func:`timed` on an empty compilation cache of its own, the store off, with three calls after."""
     with tempfile.TemporaryDirectory() as cache:
-        return timed(case, "off", options, cache)
+        return timed(case, "off", options, cache, more=3)
 
 
 def main() -> None:
@@ -181,6 +181,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--child"]:
-        child(sys.argv[2], sys.argv[3])
+        child(sys.argv[2], sys.argv[3], int(sys.argv[4]))
     else:
         main()

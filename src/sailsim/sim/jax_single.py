@@ -37,7 +37,7 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # scipy's step-size control (sc
 _DATA = ("boat", "environment", "wind", "current", "controller", "actuators", "sensors")
 #: XLA's options for the one-boat program: on a CPU, XLA's older loop emitter for its fused operations
 #: (the newer, of MLIR, took twice the time to compile this program of many small operations, and runs it
-#: no faster: ``benchmarks/first_call.py``); ignored by other backends
+#: no faster: ``benchmarks/first_call.py``); an option of XLA's CPU compiler only (not tried on a GPU)
 COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 

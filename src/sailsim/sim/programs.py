@@ -100,8 +100,12 @@ class Program:
     another trace (JAX takes options for a whole program only)."""
 
     def __init__(self, jitted, parts, compiler_options=None):
+        import jax
+
         self.jitted, self.parts, self.compiler_options = jitted, parts, compiler_options
-        self.whole = None  # ``jitted`` with the compiler options, made at the first call
+        # the plain call: ``jitted`` with the compiler options (a top-level jit of it)
+        self.whole = (jitted if compiler_options is None
+                      else jax.jit(jitted, compiler_options=compiler_options))
         self.runners: dict = {}  # an argument signature -> (the jitted call of the export, output tree)
 
     def __call__(self, *args, **keywords):
@@ -115,9 +119,6 @@ class Program:
         if runner is None:
             runner = self.runners[signature] = self._runner(jax, signature, leaves, tree)
         if runner is False:
-            if self.whole is None:
-                self.whole = (self.jitted if self.compiler_options is None
-                              else jax.jit(self.jitted, compiler_options=self.compiler_options))
             return self.whole(*args, **keywords)
         call, out_tree = runner
         return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
