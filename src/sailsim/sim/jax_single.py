@@ -148,31 +148,37 @@ def _compiled(static: tuple, skeleton, layout):
             return lax.while_loop(lambda c: (c[1] < n_out) & (out_times[c[1]] <= limit), one, (rows, j))
 
         def segment(i, hold, y, rows, j, steps, watched):
-            """Segment ``i``: its sample, its rows, RK45 from ``starts[i]`` to ``ends[i]``."""
+            """Segment ``i``: its sample, then RK45 from ``starts[i]`` to ``ends[i]``, its rows recorded as it
+            goes (those at ``starts[i]`` on its first attempt)."""
             t0, t1, horizon = starts[i], ends[i], horizons[i]
             hold = lax.cond(measures[i], lambda: loop.measure(t0, y, hold, ks[i]), lambda: hold)
             y, hold = lax.cond(samples[i], lambda: loop.sample(t0, y, hold), lambda: (y, hold))
-            command = loop.command(t0, y, hold)
-            bad = jnp.stack([~jnp.isfinite(command.delta_s[0]), ~jnp.isfinite(command.delta_r[0])])
-            rows, j = record_until(hold, rows, j, t0 + 1e-12, lambda t: y[0])
-
-            def fun(t, state):
-                return loop.derivative(t, state[None, :], hold)[0]
 
             def attempt(c):
-                t, y, f, h_abs, rejected, j, rows, status, steps, watched, _, last_h, last_hr = c
+                t, y, f, h_abs, rejected, j, rows, status, steps, watched, _, last_h, last_hr, bad, fresh = c
+                moving = status == RUNNING  # not on the one attempt of a segment of zero length
                 # scipy's smallest step, floored: at t = 0 it is subnormal, and XLA flushes subnormals to 0
                 min_step = jnp.maximum(10.0 * jnp.abs(jnp.nextafter(t, jnp.inf) - t), 1e-300)
                 h_abs = jnp.where(rejected, h_abs, jnp.clip(h_abs, min_step, max_step))
                 t_new = jnp.minimum(t + h_abs, t1)
                 h = t_new - t
-                K = lax.fori_loop(1, STAGES.shape[0], lambda s, K: K.at[s].set(
-                    fun(t + NODES[s] * h, y + h * (STAGES[s] @ K))),
-                    jnp.zeros((STAGES.shape[0], y.shape[0])).at[0].set(f))
+
+                def stage(s, c):
+                    K, bad = c
+                    rate, command = loop.rates(t + NODES[s] * h, (y + h * (STAGES[s] @ K))[None, :], hold)
+                    finite = jnp.stack([jnp.isfinite(command.delta_s[0]), jnp.isfinite(command.delta_r[0])])
+                    return K.at[s].set(rate[0]), jnp.where(s == 0, ~finite, bad)
+
+                # a segment's first attempt starts from the first stage, f(t0, y0) (its row and node are 0),
+                # and takes the command in force at t0 from it; a segment of zero length stops there; later
+                # attempts start from the second: the derivative and the rows are traced once
+                K, bad = lax.fori_loop(jnp.where(fresh, 0, 1), jnp.where(moving, STAGES.shape[0], 1), stage,
+                                       (jnp.zeros((STAGES.shape[0], y.shape[0])).at[0].set(f), bad))
+                stepping = moving & ~bad.any()
                 y_new, f_new = y + h * (B @ K[:-1]), K[-1]
                 scale = atol + jnp.maximum(jnp.abs(y), jnp.abs(y_new)) * rtol
                 error_norm = jnp.sqrt(jnp.mean((h * (E @ K) / scale) ** 2))
-                accepted = error_norm < 1.0
+                accepted = stepping & (error_norm < 1.0)
                 factor = SAFETY * error_norm ** exponent  # Python's min and max, as scipy's (a NaN loses)
                 growth = jnp.where(error_norm == 0.0, MAX_FACTOR,
                                    jnp.where(factor < MAX_FACTOR, factor, MAX_FACTOR))
@@ -180,18 +186,18 @@ def _compiled(static: tuple, skeleton, layout):
                 shrunk = h * jnp.where(factor > MIN_FACTOR, factor, MIN_FACTOR)
                 Q = K.T @ P  # (m, 4): Shampine's dense output
 
-                def dense(t_out):
-                    return y + h * (Q @ jnp.cumprod(jnp.full(Q.shape[1], (t_out - t) / h)))
+                def state_at(t_out):  # the rows at t0 (first attempt) hold y itself
+                    dense = y + h * (Q @ jnp.cumprod(jnp.full(Q.shape[1], (t_out - t) / h)))
+                    return jnp.where(t_out <= t + 1e-12, y, dense)
 
-                rows, j = lax.cond(accepted, lambda: record_until(hold, rows, j,
-                                                                  jnp.minimum(t_new + 1e-12, horizon), dense),
-                                   lambda: (rows, j))
+                limit = jnp.maximum(jnp.where(accepted, jnp.minimum(t_new + 1e-12, horizon), -jnp.inf),
+                                    jnp.where(fresh, t + 1e-12, -jnp.inf))
+                rows, j = record_until(hold, rows, j, limit, state_at)
                 finite = jnp.all(jnp.isfinite(y_new))
                 ended = loop.event(y_new[None, :])[0] > 0
                 hr = watch.h_rho(h, K, y, y_new, jnp)
                 counts, verdict = watch.watch(watched, t_new, h, tries + steps + 1, hr,
                                               (t_final, max_steps, max_step, rtol), jnp)
-                verdict = jnp.where(accepted & finite & ~ended, verdict, watch.OK)
                 status = jnp.where(accepted,
                                    jnp.where(finite,
                                              jnp.where(ended, EVENT,
@@ -200,17 +206,20 @@ def _compiled(static: tuple, skeleton, layout):
                                              NON_FINITE),
                                    jnp.where(shrunk < min_step, TOO_SMALL, RUNNING))
                 status = jnp.where((status == RUNNING) & (steps + 1 >= budget), BUDGET, status)
+                status = jnp.where(bad.any(), BAD_COMMAND, jnp.where(moving, status, DONE))
+                kept = accepted & finite & ~ended
                 return (jnp.where(accepted, t_new, t), jnp.where(accepted, y_new, y),
-                        jnp.where(accepted, f_new, f), jnp.where(accepted, grown, shrunk), ~accepted, j, rows,
-                        status, steps + 1, jnp.where(accepted & finite & ~ended, counts, watched), verdict,
-                        jnp.where(accepted, h, last_h), jnp.where(accepted, hr, last_hr))
+                        jnp.where(accepted, f_new, K[0]), jnp.where(accepted, grown, shrunk), ~accepted, j,
+                        rows, status, steps + stepping, jnp.where(kept, counts, watched),
+                        jnp.where(kept, verdict, watch.OK), jnp.where(accepted, h, last_h),
+                        jnp.where(accepted, hr, last_hr), bad, False)
 
             state = y[0]
-            status = jnp.where(bad.any(), BAD_COMMAND, jnp.where(t0 >= t1, DONE, RUNNING))
-            carry = (t0, state, fun(t0, state), jnp.minimum(max_step, t1 - t0), False, j, rows, status, steps,
-                     watched, watch.OK, 0.0, 0.0)
-            t, state, _, _, _, j, rows, status, steps, watched, verdict, h, hr = lax.while_loop(
-                lambda c: c[7] == RUNNING, attempt, carry)
+            carry = (t0, state, jnp.zeros_like(state), jnp.minimum(max_step, t1 - t0), False, j, rows,
+                     jnp.where(t0 >= t1, DONE, RUNNING), steps, watched, watch.OK, 0.0, 0.0,
+                     jnp.zeros(2, dtype=bool), True)
+            t, state, _, _, _, j, rows, status, steps, watched, verdict, h, hr, bad, _ = lax.while_loop(
+                lambda c: (c[7] == RUNNING) | c[-1], attempt, carry)
             return hold, state[None, :], t, status, rows, j, bad, steps, watched, verdict, h, hr
 
         template = loop.row(starts[0], y0, hold)
