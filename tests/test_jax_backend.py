@@ -11,7 +11,7 @@ from sailsim.control import Command
 from sailsim.physics.frames import namespace, wind_velocity
 from sailsim.presets import DEFAULT_BOAT
 from sailsim.scenario import Actuators
-from sailsim.sim.batch import broadcast_boat, simulate_batch
+from sailsim.sim.batch import METHODS, broadcast_boat, rk_step, simulate_batch
 from sailsim.sim.jax_backend import simulate_batch_jax
 
 
@@ -90,6 +90,37 @@ def test_jax_and_numpy_paths_agree(monkeypatch):
     np.testing.assert_allclose(again.final, simulate_batch("4dof", boat, state0, **options).final, rtol=1e-9,
                                atol=1e-12)
     assert np.abs(again.final - compiled.final)[:3].max() > 0.1
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_under_jax_the_stages_are_one_traced_loop_with_the_numpy_numbers(method):
+    """``rk_step`` under JAX traces the derivative once (the stages in a loop) and gives NumPy's Runge-Kutta
+    step to rounding, on a derivative of sums and products only (no libm) that depends on the stage time;
+    unrolled (as the vectorised program has it), the same numbers."""
+    jax = pytest.importorskip("jax")
+    from sailsim.sim import jax_backend
+
+    jax_backend._jax()  # float64
+
+    def derivative(xp, calls):
+        def f(s, y):
+            calls.append(s)
+            return xp.stack([y[:, 1] * s, -y[:, 0] + 0.3 * y[:, 1] * y[:, 1], y[:, 0] * y[:, 1] - s], axis=1)
+        return f
+
+    y = np.array([[0.4, -1.3, 2.0], [1.7, 0.2, -0.6]])
+    expected = rk_step(derivative(np, []), 1.25, y, 0.1, method)
+    calls = []
+    step = jax.jit(lambda t, y: rk_step(derivative(jax.numpy, calls), t, y, 0.1, method))
+    np.testing.assert_allclose(step(1.25, y), expected, rtol=1e-15, atol=0)
+    assert len(calls) == 1  # one stage traced
+    traced = derivative(jax.numpy, [])
+    unrolled = jax_backend._vectorised(jax, lambda t, y: rk_step(traced, t, y, 0.1, method))
+    np.testing.assert_allclose(jax.jit(unrolled)(1.25, y), expected, rtol=1e-15, atol=0)
+    loops = [e.params for e in jax.make_jaxpr(unrolled)(1.25, y).jaxpr.eqns if e.primitive.name == "scan"]
+    assert [(p["length"], p["unroll"]) for p in loops] == [(len(METHODS[method][1]),) * 2]
+    if method != "euler":  # a derivative for which the stages matter
+        assert np.abs(expected - rk_step(derivative(np, []), 1.25, y, 0.1, "euler")).max() > 1e-4
 
 
 def test_without_jax_the_error_names_the_extra(monkeypatch):

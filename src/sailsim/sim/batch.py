@@ -209,12 +209,49 @@ def broadcast_boat(boat: Boat, values: dict[str, Any]) -> Boat:
 
 def rk_step(f: Callable, t: float, y, dt: float, method: str = "rk4"):
     """One explicit Runge-Kutta step of ``y_dot = f(s, y)`` from the time ``t`` (s) with the tableau
-    ``METHODS[method]``, each stage at its time ``s = t + c_i dt`` (``c_i`` the sum of its row)."""
+    ``METHODS[method]``, each stage at its time ``s = t + c_i dt`` (``c_i`` the sum of its row).
+
+    Under JAX, a tableau whose stages each step from the one before (one nonzero weight in each row, its
+    last: those of ``METHODS``) runs its stages in one ``lax.fori_loop``: the derivative is traced once,
+    not once a stage (RK4's program to compile a third smaller), the same operations on the same numbers
+    (the first stage's state is ``y + 0``: a zero's sign aside)."""
     a, b = METHODS[method]
+    if namespace(y).__name__.startswith("jax") and all(not any(row[:-1]) for row in a):
+        return _chained_stages(f, t, y, dt, a, b)
     k = [f(t, y)]
     for row in a:
         k.append(f(t + sum(row) * dt, y + _increment(dt, row, k)))
     return y + _increment(dt, b, k)
+
+
+#: The name scope of :func:`_chained_stages`'s loop (the batched JAX engine's vectorised program unrolls it).
+STAGES_SCOPE = "runge_kutta_stages"
+
+
+def _chained_stages(f: Callable, t, y, dt: float, a, b):
+    """:func:`rk_step` of a chained tableau in ``lax.fori_loop``: stage ``i`` from ``y + (dt a_i,i-1) k_i-1``
+    (the first from ``y + 0``), the sum of ``(dt b_i) k_i`` kept from the first stage on (``0 +`` the first
+    term); the state, stages and sum carried as columns ``(N,)``, which the batched JAX engine's
+    vectorised program keeps unstacked (:func:`sailsim.sim.jax_backend._vectorised`)."""
+    import jax
+    import jax.numpy as jnp
+    from jax import lax
+
+    offsets = jnp.asarray([0.0] + [sum(row) * dt for row in a])  # c_i dt (s)
+    steps = jnp.asarray([0.0] + [dt * row[-1] for row in a])  # dt a_i,i-1 (s)
+    weights = jnp.asarray([dt * w for w in b])  # dt b_i (s)
+    columns = tuple(y[:, j] for j in range(y.shape[1]))
+
+    def stage(i, carry):
+        k, total = carry
+        k = f(t + offsets[i], jnp.stack(columns, axis=1) + steps[i] * jnp.stack(k, axis=1))
+        k = tuple(k[:, j] for j in range(k.shape[1]))
+        return k, tuple(s + weights[i] * kj for s, kj in zip(total, k))
+
+    zeros = tuple(jnp.zeros_like(c) for c in columns)
+    with jax.named_scope(STAGES_SCOPE):
+        _, total = lax.fori_loop(0, len(b), stage, (zeros, zeros))
+    return y + jnp.stack(total, axis=1)
 
 
 def _increment(dt: float, weights, k):

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..control.allocation import plain_fields
 from ..params import Boat
-from .batch import BatchResult, _Engine, simulate_batch, stack_rows
+from .batch import STAGES_SCOPE, BatchResult, _Engine, simulate_batch, stack_rows
 from .programs import Program, cache_directory
 
 __all__ = ["simulate_batch_jax"]
@@ -205,7 +205,9 @@ def _columns(y) -> tuple:
 # copies cheap operations into each fused loop that reads them, a sine's 40 into four or five loops, which
 # had made two fifths of a continuous Fig. 4 step; (4) the sine and cosine of a column shifted by a
 # scalar (the heading error psi - psi_r, psi_r the same for every boat) from those of the column and the
-# scalar's, sin(a + s) = sin a cos s + cos a sin s.  Same operations on the same numbers otherwise: the
+# scalar's, sin(a + s) = sin a cos s + cos a sin s; (5) the Runge-Kutta stages' loop (one traced stage,
+# sailsim.sim.batch._chained_stages) unrolled: a stage's last operations fuse with the next's again (a
+# sampled Fig. 4 step at N = 10,000 a tenth faster).  Same operations on the same numbers otherwise: the
 # results move by the sin's and cos's rounding only (within 1 ulp of libm's; (4): a few units of 2^-53,
 # no more than the rounding of a + s itself moves them).
 
@@ -404,7 +406,10 @@ def _vectorised(jax, function):
                 outs = evaluate(inner.jaxpr, inner.consts, *values, inline=True)
             elif outs is None:
                 values = [v.array(jnp) if isinstance(v, _Stacked) else v for v in values]
-                outs = apply(primitive, {k: rewrite(v) for k, v in params.items()}, values)
+                params = {k: rewrite(v) for k, v in params.items()}
+                if primitive.name == "scan" and STAGES_SCOPE in str(eqn.source_info.name_stack):
+                    params["unroll"] = params["length"]
+                outs = apply(primitive, params, values)
             env.update(zip(eqn.outvars, outs))
         outs = [read(v) for v in jaxpr.outvars]
         return outs if inline else [v.array(jnp) if isinstance(v, _Stacked) else v for v in outs]
