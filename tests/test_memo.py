@@ -27,6 +27,9 @@ def test_read_only_arrays_and_tuples_are_computed_once_per_object():
     assert len(calls) == 2
     assert total(table, 3.0) == 18.0  # another number: another entry
     assert len(calls) == 3
+    scalars = tuple(np.linspace(0.0, 1.0, 721))  # NumPy's float64 scalars (a table made from an array)
+    assert total(scalars, 1.0) == total(scalars, 1.0)
+    assert len(calls) == 4
 
 
 def test_what_may_change_is_computed_at_every_call():

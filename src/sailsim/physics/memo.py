@@ -28,7 +28,7 @@ def _changeable(a) -> bool:
         return any(_changeable(x) for x in a)
     if type(a) is np.ndarray:
         return a.flags.writeable
-    return hasattr(a, "__array_namespace__")
+    return hasattr(a, "__array_namespace__") and not isinstance(a, np.generic)  # NumPy's scalars cannot
 
 
 def by_identity(maxsize: int = 32):
