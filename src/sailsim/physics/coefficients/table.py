@@ -98,33 +98,49 @@ def interpolate(alpha, x, columns):
 @by_identity(maxsize=32)
 def _shared(x: tuple, cd: tuple, cl: tuple):
     """One table given as tuples (a boat's own, in NumPy): its pieces, and a lookup of its intervals by
-    equal buckets of ``alpha`` no wider than its narrowest interval (so that each meets at most two)."""
+    equal buckets of ``alpha`` no wider than its narrowest interval (so that each meets at most two):
+    ``(pieces (K - 1, 10), the same as one array per coefficient, the first interval of each bucket, the
+    angle that ends it, x_0, 1 / the buckets' width)``."""
     x = np.asarray(x, dtype=np.float64)
     pieces = _pieces(x, (np.asarray(cd, dtype=np.float64), np.asarray(cl, dtype=np.float64)))
     buckets = int(math.ceil((x[-1] - x[0]) / np.min(np.diff(x)))) + 1
     width = (x[-1] - x[0]) / buckets
     first = np.clip(np.searchsorted(x, x[0] + width * np.arange(buckets), side="right") - 1, 0, len(x) - 2)
-    return [np.ascontiguousarray(p) for p in pieces.T], first, x, 1.0 / width  # one array per coefficient
+    return pieces, [np.ascontiguousarray(p) for p in pieces.T], first, x[first + 1], float(x[0]), 1.0 / width
+
+
+def _looked_up(alpha, xp, rows, columns, first, bound, x0: float, inverse: float):
+    """``(C_D, C_L)`` at ``alpha`` (rad) of NumPy or JAX in a table of :func:`_shared` (the same numbers as
+    :func:`interpolate`'s, without a search): NumPy gathers each coefficient (contiguous arrays), JAX the
+    pieces' rows (a few operations to compile), clamped."""
+    alpha = xp.asarray(alpha, dtype=xp.float64)
+    if xp is np:
+        bucket = np.minimum(((alpha - x0) * inverse).astype(np.intp), len(first) - 1)
+        index = np.minimum(first[bucket] + (alpha >= bound[bucket]), len(columns[0]) - 1)
+        piece = [p[index] for p in columns]
+    else:
+        bucket = xp.astype((alpha - x0) * inverse, xp.int32)
+        index = xp.take(first, bucket, mode="clip") + xp.astype(alpha >= xp.take(bound, bucket, mode="clip"),
+                                                                 xp.int32)
+        rows = xp.take(rows, index, axis=0, mode="clip")
+        piece = [rows[..., k] for k in range(rows.shape[-1])]
+    t = (alpha - piece[0]) * piece[1]
+    cd = piece[2] + t * (piece[3] + t * (piece[4] + t * piece[5]))
+    return cd, piece[6] + t * (piece[7] + t * (piece[8] + t * piece[9]))
 
 
 def coefficients(alpha, foil, direction=None):
     """``(C_D, C_L)`` interpolated in ``foil``'s table at ``alpha`` (rad, ``[-pi, pi]``; ``direction``
     unused).
 
-    A table of tuples (one boat's, or all boats' when they share it) at NumPy angles finds its intervals by
-    the buckets of :func:`_shared` (the same numbers as :func:`interpolate`'s, without a search)."""
+    A table of tuples (one boat's, or all boats' when they share it) at NumPy or JAX angles finds its
+    intervals by the buckets of :func:`_shared`; tables per boat, and the straight-line tracers, by
+    :func:`interpolate`'s search."""
     tables = (foil.table_alpha, foil.table_cd, foil.table_cl)
-    if all(isinstance(t, tuple) for t in tables) and (type(alpha) is np.ndarray or isinstance(alpha, float)):
-        pieces, first, x, inverse = _shared(*tables)
-        alpha = np.asarray(alpha, dtype=np.float64)
-        start = first[np.minimum(((alpha - x[0]) * inverse).astype(np.intp), len(first) - 1)]
-        index = np.minimum(start + (alpha >= x[start + 1]), len(x) - 2)
-        t = (alpha - pieces[0][index]) * pieces[1][index]
-        a, b, c, d = (p[index] for p in pieces[2:6])
-        cd = a + t * (b + t * (c + t * d))
-        a, b, c, d = (p[index] for p in pieces[6:10])
-        return cd, a + t * (b + t * (c + t * d))
     xp = namespace(alpha, foil.table_alpha)
+    numpy = xp is np and (type(alpha) is np.ndarray or isinstance(alpha, float))
+    if all(isinstance(t, tuple) for t in tables) and (numpy or getattr(xp, "__name__", "") == "jax.numpy"):
+        return _looked_up(alpha, xp, *_shared(*tables))
     tables = [xp.asarray(t, dtype=xp.float64) for t in tables]  # arrays: tuples would be a jit's scalars
     cd, cl = traced_once(interpolate, xp)(alpha, tables[0], (tables[1], tables[2]))
     return cd, cl
