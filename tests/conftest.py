@@ -19,9 +19,9 @@ os.environ.setdefault("SAILSIM_ENGINE", "numpy")
 # XLA compiles the suite's many small JAX programs without LLVM's optimisation passes and with its older
 # loop emitter for fused operations (the one-boat program's own option, sailsim.sim.jax_single): on a cold
 # compilation cache (a fresh CI machine) XLA takes a third less time over the JAX-heavy tests; they pass alike
-# and run no slower (their programs are small); the persistent cache keeps these programs apart from the optimised
-# ones.  (The whole suite, cold, alternately: 77.9 and 75.4 s wall, 135 and 128 s of CPU, with the older
-# emitter; 82.0 and 85.2 s wall, 144 and 147 s of CPU, with the newer one at this level.)
+# and run no slower (their programs are small); the persistent cache keeps these programs apart from the
+# optimised ones.  (The whole suite, cold, alternately: 77.9 and 75.4 s wall, 135 and 128 s of CPU, with
+# the older emitter; 82.0 and 85.2 s wall, 144 and 147 s of CPU, with the newer one at this level.)
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false")
 
 
