@@ -16,7 +16,12 @@
   rewrite by default: ``jax_backend.VECTORISE_FROM``), its first call apart (a run, and its compilation
   or its reading from the caches), the controller sampled and continuous, beside the same run compiled
   as traced (``vectorise=False``);
-- ``--animate``: 200 frames of the triangle of ``examples/triangle.toml``.
+- ``--animate``: 200 frames of the triangle of ``examples/triangle.toml``;
+- the test suite (the README's command, ``python -m pytest``, in a child process): on a cold cache (a new
+  ``SAILSIM_CACHE``, as on a fresh machine: JAX compiles every program of the tests) and again on the
+  cache that run filled, wall and CPU seconds (the CPU of every process of the run); beside it the
+  machine's speed in the same run, a pure-Python loop (:func:`probe`), as a shared machine's speed
+  varies some threefold.  ``--no-tests`` leaves the row out (it takes two to four minutes).
 
 Wall clock on a shared machine: the load average is printed at the start and the end.
 """
@@ -26,6 +31,9 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import os
+import re
+import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -43,7 +51,8 @@ from sailsim.physics.frames import wind_velocity  # noqa: E402
 from sailsim.sim import simulate, simulate_batch  # noqa: E402
 from sailsim.sim.single import Run  # noqa: E402
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
 HAVE_JAX = importlib.util.find_spec("jax") is not None
 
 
@@ -187,6 +196,42 @@ def animation(rows: list) -> None:
     rows.append(("--animate, 200 frames (GIF)", f"{seconds:.1f} s", ""))
 
 
+def probe() -> float:
+    """The shortest of 3 wall times (s) of a pure-Python loop of 5 million multiplications and additions:
+    the machine's speed for Python (0.19 s on the project's 2-core machine at its fastest measured)."""
+    return wall(lambda: sum(i * i for i in range(5_000_000)), 3)
+
+
+def suite_run(cache: str) -> tuple[float, float, str]:
+    """Wall and CPU seconds of one ``python -m pytest`` of the project with ``SAILSIM_CACHE=cache``, and
+    its outcome (``639 passed``, with the failures' count if any)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "pytest"], cwd=ROOT,
+                          env={**os.environ, "SAILSIM_CACHE": cache}, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    last = done.stdout.splitlines()[-1] if done.stdout else ""
+    counts = re.findall(r"(\d+ (?:passed|failed|errors?))\b", last)
+    return seconds, cpu, ", ".join(counts) or f"exit status {done.returncode}"
+
+
+def suite(rows: list) -> None:
+    if importlib.util.find_spec("pytest") is None or not (ROOT / "tests").is_dir():
+        rows.append(("test suite, python -m pytest", "not run: install the test extra, in a checkout", ""))
+        return
+    speed = probe()
+    with tempfile.TemporaryDirectory() as cache:
+        cold, warm = suite_run(cache), suite_run(cache)
+    rows.append((
+        "test suite, python -m pytest, cold (a new cache) and warm",
+        f"cold {cold[0]:.0f} s (CPU {cold[1]:.0f} s; {cold[2]}); warm {warm[0]:.0f} s (CPU {warm[1]:.0f} s)",
+        f"the machine: a pure-Python loop in {speed:.2f} s (0.19 s at its fastest measured), "
+        f"{os.cpu_count()} CPUs",
+    ))
+
+
 def main() -> None:
     load = os.getloadavg()
     rows: list = []
@@ -202,6 +247,8 @@ def main() -> None:
     batched(rows)
     sweep(rows)
     animation(rows)
+    if "--no-tests" not in sys.argv[1:]:
+        suite(rows)
     jax = "not installed"
     if HAVE_JAX:
         import jax as jax_module
