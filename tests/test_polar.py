@@ -25,6 +25,7 @@ from sailsim.cli.progress import ProgressBar
 from sailsim.presets import DEFAULT_BOAT
 
 SERIAL = PolarOptions(workers=1)
+pytestmark = pytest.mark.xdist_group("polar")  # one worker: the coarse polar computed once
 
 
 @pytest.fixture(scope="module")

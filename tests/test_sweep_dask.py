@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.xdist_group("dask")  # one worker: one cluster, one reference run
 distributed = pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
 
