@@ -202,19 +202,26 @@ def probe() -> float:
     return wall(lambda: sum(i * i for i in range(5_000_000)), 3)
 
 
+#: The longest a run of the test suite may take (s): a hung run is stopped and said so.
+SUITE_TIMEOUT = 1800.0
+
+
 def suite_run(cache: str) -> tuple[float, float, str]:
     """Wall and CPU seconds of one ``python -m pytest`` of the project with ``SAILSIM_CACHE=cache``, and
     its outcome (``639 passed``, with the failures' count if any)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "pytest"], cwd=ROOT,
-                          env={**os.environ, "SAILSIM_CACHE": cache}, capture_output=True, text=True)
+    try:
+        done = subprocess.run([sys.executable, "-m", "pytest"], cwd=ROOT, capture_output=True, text=True,
+                              env={**os.environ, "SAILSIM_CACHE": cache}, timeout=SUITE_TIMEOUT)
+        last = done.stdout.splitlines()[-1] if done.stdout else ""
+        counts = ", ".join(re.findall(r"(\d+ (?:passed|failed|errors?))\b", last))
+        outcome = counts or f"exit status {done.returncode}"
+    except subprocess.TimeoutExpired:
+        outcome = f"stopped after {SUITE_TIMEOUT:.0f} s"
     seconds = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-    last = done.stdout.splitlines()[-1] if done.stdout else ""
-    counts = re.findall(r"(\d+ (?:passed|failed|errors?))\b", last)
-    return seconds, cpu, ", ".join(counts) or f"exit status {done.returncode}"
+    return seconds, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, outcome
 
 
 def suite(rows: list) -> None:
@@ -226,7 +233,8 @@ def suite(rows: list) -> None:
         cold, warm = suite_run(cache), suite_run(cache)
     rows.append((
         "test suite, python -m pytest, cold (a new cache) and warm",
-        f"cold {cold[0]:.0f} s (CPU {cold[1]:.0f} s; {cold[2]}); warm {warm[0]:.0f} s (CPU {warm[1]:.0f} s)",
+        f"cold {cold[0]:.0f} s (CPU {cold[1]:.0f} s; {cold[2]}); warm {warm[0]:.0f} s (CPU {warm[1]:.0f} s; "
+        f"{warm[2]})",
         f"the machine: a pure-Python loop in {speed:.2f} s (0.19 s at its fastest measured), "
         f"{os.cpu_count()} CPUs",
     ))
