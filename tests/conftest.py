@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import gc
 import os
 import signal
 
@@ -23,6 +24,14 @@ os.environ.setdefault("SAILSIM_ENGINE", "numpy")
 # optimised ones.  (The whole suite, cold, alternately: 77.9 and 75.4 s wall, 135 and 128 s of CPU, with
 # the older emitter; 82.0 and 85.2 s wall, 144 and 147 s of CPU, with the newer one at this level.)
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false")
+# Python's garbage collector less often in the test processes (a collection after 20,000 allocations,
+# not 700), and not through the modules' objects once collected: JAX's tracing makes many short-lived
+# objects, and each worker spent 4.1-4.3 s of its ~90 s in 3,200 collections; now 1.2-1.4 s in about 100.
+gc.set_threshold(20_000, 20, 20)
+
+
+def pytest_collection_finish(session):
+    gc.freeze()  # the objects of the imports and of the collection: kept for the whole run anyway
 
 
 @pytest.fixture
