@@ -57,13 +57,12 @@ def _pieces(x, columns):
     return xp.stack(parts, axis=-1)
 
 
-def _evaluate(alpha, piece, count):
-    """The ``count`` cubics of the gathered pieces ``(..., 2 + 4 count)`` at ``alpha``."""
-    t = (alpha - piece[..., 0]) * piece[..., 1]
-    return [
-        piece[..., k] + t * (piece[..., k + 1] + t * (piece[..., k + 2] + t * piece[..., k + 3]))
-        for k in range(2, 2 + 4 * count, 4)
-    ]
+def _evaluate(alpha, piece):
+    """The cubics of the pieces at ``alpha``: ``piece`` the ``2 + 4 C`` parts of :func:`_pieces` of each
+    angle's interval, one array each (a list)."""
+    t = (alpha - piece[0]) * piece[1]
+    return [piece[k] + t * (piece[k + 1] + t * (piece[k + 2] + t * piece[k + 3]))
+            for k in range(2, len(piece), 4)]
 
 
 def interpolate(alpha, x, columns):
@@ -92,7 +91,8 @@ def interpolate(alpha, x, columns):
     else:
         index = xp.clip(xp.searchsorted(x, alpha, side="right") - 1, 0, count - 2)
     pieces = xp.reshape(_pieces(x, columns), (-1, 2 + 4 * len(columns)))
-    return _evaluate(alpha, xp.take(pieces, index, axis=0), len(columns))
+    gathered = xp.take(pieces, index, axis=0)
+    return _evaluate(alpha, [gathered[..., k] for k in range(2 + 4 * len(columns))])
 
 
 @by_identity(maxsize=32)
@@ -124,9 +124,8 @@ def _looked_up(alpha, xp, rows, columns, first, bound, x0: float, inverse: float
                                                                  xp.int32)
         rows = xp.take(rows, index, axis=0, mode="clip")
         piece = [rows[..., k] for k in range(rows.shape[-1])]
-    t = (alpha - piece[0]) * piece[1]
-    cd = piece[2] + t * (piece[3] + t * (piece[4] + t * piece[5]))
-    return cd, piece[6] + t * (piece[7] + t * (piece[8] + t * piece[9]))
+    cd, cl = _evaluate(alpha, piece)
+    return cd, cl
 
 
 def coefficients(alpha, foil, direction=None):
