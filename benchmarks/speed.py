@@ -196,9 +196,13 @@ def animation(rows: list) -> None:
     rows.append(("--animate, 200 frames (GIF)", f"{seconds:.1f} s", ""))
 
 
+#: :func:`probe` on the project's 2-core machine at its fastest measured (s).
+FASTEST_PROBE = 0.19
+
+
 def probe() -> float:
     """The shortest of 3 wall times (s) of a pure-Python loop of 5 million multiplications and additions:
-    the machine's speed for Python (0.19 s on the project's 2-core machine at its fastest measured)."""
+    the machine's speed for Python (:data:`FASTEST_PROBE` at its best)."""
     return wall(lambda: sum(i * i for i in range(5_000_000)), 3)
 
 
@@ -235,7 +239,7 @@ def suite(rows: list) -> None:
         "test suite, python -m pytest, cold (a new cache) and warm",
         f"cold {cold[0]:.0f} s (CPU {cold[1]:.0f} s; {cold[2]}); warm {warm[0]:.0f} s (CPU {warm[1]:.0f} s; "
         f"{warm[2]})",
-        f"the machine: a pure-Python loop in {speed:.2f} s (0.19 s at its fastest measured), "
+        f"the machine: a pure-Python loop in {speed:.2f} s ({FASTEST_PROBE} s at its fastest measured), "
         f"{os.cpu_count()} CPUs",
     ))
 
