@@ -103,8 +103,9 @@ class Stepper:
         """``(y, hold, failed)`` one control period on from the start of period ``k`` (``(N,)`` ints): the
         controller sampled, then ``steps`` RK4 steps with the sensors' updates and the controller's
         samples when due; a boat whose state becomes non-finite is ``failed`` and frozen.  NumPy arrays
-        loop in Python; JAX arrays in ``lax.fori_loop`` with ``lax.cond`` (one step compiled, not
-        ``steps``)."""
+        loop in Python, N >= 2 boats' derivative through straight-line column code that the engines of
+        every period share (:meth:`sailsim.sim.batch._Engine.use_columns`); JAX arrays in ``lax.fori_loop``
+        with ``lax.cond`` (one step compiled, not ``steps``)."""
         xp = namespace(y)
         lax = None if xp is np else importlib.import_module("jax.lax")
         when = (lambda due, update, keep: update() if due else keep()) if lax is None else lax.cond
@@ -126,6 +127,7 @@ class Stepper:
 
         carry = (y, hold, failed, xp.zeros(y.shape[0]))
         if lax is None:
+            engine.use_columns(share=True)
             for j in range(1, steps + 1):
                 carry = one(j, carry)
         else:

@@ -338,12 +338,14 @@ class _Engine(Loop):
         failed = failed | bad
         return xp.where(failed[:, None], y, new), failed, xp.where(bad, t_new, t_failed)
 
-    def use_columns(self) -> None:
+    def use_columns(self, share: bool = False) -> None:
         """Run N boats' derivative and samples through straight-line NumPy code (``self.columns``, a
-        :class:`sailsim.sim.columns.ColumnsLoop`) for N >= 2: the NumPy driver's choice, made there (the
-        JAX engine's attributes are its compiled run's key)."""
-        if self.count > 1:
-            self.columns = ColumnsLoop(self, self.count)
+        :class:`sailsim.sim.columns.ColumnsLoop`, its derivative's code shared with earlier engines of the
+        same boats where ``share``: not with a continuous controller, whose numbers the code holds) for
+        N >= 2: the NumPy driver's choice, made there (the JAX engine's attributes are its compiled run's
+        key)."""
+        if self.count > 1 and not (share and self.continuous):
+            self.columns = ColumnsLoop(self, self.count, share)
 
     def summands(self, t, y, hold):
         """The values of ``mean_columns`` at one step end ``t`` (s), a tuple of ``(N,)``."""

@@ -530,21 +530,27 @@ class ColumnsLoop:
     sampled controller's) or the hold (a continuous one's, whose flow the derivative reads at every stage)
     and the loop's constants is computed once per hold; the sines and cosines of the state that a sample
     computes, again by the derivative and the summands at the same state (the first stage of the step
-    from the sample's time, the step end of the sample)."""
+    from the sample's time, the step end of the sample).
 
-    def __init__(self, loop, count: int):
+    ``share``: the derivative's code is that of an earlier loop of the same count of boats that computes
+    what this one's does (:func:`sailsim.sim.straight.shared`), where the controller is a discrete one:
+    a learning environment builds a loop for every action of its N boats."""
+
+    def __init__(self, loop, count: int, share: bool = False):
         self.loop = loop
         plant = ("boat", "environment", "actuators")
         every = (*plant, "controller", "sensors")
-        shared, flows = _Shared(), FlowsAt(loop)  # a sample's or summands' time is a stage's too
+        trigonometry, flows = _Shared(), FlowsAt(loop)  # a sample's or summands' time is a stage's too
         if loop.continuous:
             self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold), every, 1,
-                                   shared.recall, flows)
+                                   trigonometry.recall, flows)
         else:
             self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
-                t, y, Hold(None, None, command))[0], plant, 1, shared.recall, flows)
-        self._sample = _Columns(loop, count, type(loop).sample, every, 0, shared.keep, flows)
-        self._summands = _Columns(loop, count, type(loop).summands, every, 0, shared.recall, flows)
+                t, y, Hold(None, None, command))[0], plant, 1, trigonometry.recall, flows)
+            if share:
+                self._rates.functions = _straight.shared(loop, self._rates.functions, False, count)
+        self._sample = _Columns(loop, count, type(loop).sample, every, 0, trigonometry.keep, flows)
+        self._summands = _Columns(loop, count, type(loop).summands, every, 0, trigonometry.recall, flows)
 
     def derivative(self, t, y, hold):
         """``y_dot`` ``(N, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative` (a continuous

@@ -106,7 +106,8 @@ class FlowsAt:
     """The wind and current of ``loop`` at ``t`` (s) where they vary in time, as the kernels take them
     (:func:`flow_at`), None where they are constant; the last time's kept (they are pure functions of the
     time): RK4's second and third stages share a time, as do a step's last stage and the next step's first,
-    so a fixed-step engine evaluates them half as often."""
+    so a fixed-step engine evaluates them half as often.  ``t`` may be ``(N,)`` (boats of their own clocks,
+    as a learning environment's)."""
 
     def __init__(self, loop):
         self.velocities = (loop.wind, loop.current)
@@ -115,7 +116,10 @@ class FlowsAt:
 
     def __call__(self, t) -> list:
         last = self.last
-        if last[0] == t:
+        if type(t) is np.ndarray or type(last[0]) is np.ndarray:
+            if type(t) is type(last[0]) and t.shape == last[0].shape and np.array_equal(t, last[0]):
+                return last[1]
+        elif last[0] == t:
             return last[1]
         flows = [flow_at(v, t) if varies else None for v, varies in zip(self.velocities, self.varies)]
         self.last = (t, flows)

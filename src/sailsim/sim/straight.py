@@ -31,7 +31,7 @@ import numpy as np
 from ..control.interface import Command, check_command
 from .core import FlowsAt
 
-__all__ = ["TraceError", "SymArray", "NAMESPACE", "straight", "compiled", "StraightLoop"]
+__all__ = ["TraceError", "SymArray", "NAMESPACE", "straight", "compiled", "shared", "StraightLoop"]
 
 
 class TraceError(TypeError):
@@ -781,30 +781,30 @@ def compiled(function):
     return call
 
 
-_SHARED: OrderedDict = OrderedDict()  # derivatives by what they read: key -> (its objects, _Compiled)
+_SHARED: OrderedDict = OrderedDict()  # derivatives' code by what they read: key -> (its objects, the code)
 _SHARING = threading.Lock()
 
 
-def _shared(loop, rates: _Compiled, flows_traced: bool) -> _Compiled:
-    """The straight-line derivative of an earlier loop that computes what ``loop``'s does (the same model,
+def shared(loop, code, flows_traced: bool, *parts):
+    """The code of the derivative of an earlier loop that computes what ``loop``'s does (the same model,
     boat, environment and actuators by identity, the time-varying wind and current too where they are
-    traced with it, the same force and constant wind and current; a discrete controller, which the
-    derivative does not read), else ``rates``, kept for the loops to come: a learning environment builds a
-    loop for every action, with the same boat."""
+    traced with it, the same force and constant wind and current, the same ``parts``, such as a count of
+    boats; a discrete controller, which the derivative does not read), else ``code``, kept for the loops
+    to come: a learning environment builds a loop for every action, with the same boat."""
     flows = (loop.wind, loop.current)
     objects = (loop.model, loop.boat, loop.environment, loop.actuators,
                *(v for v in flows if flows_traced and callable(v)))
     constant = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in flows)
-    key = (*map(id, objects), loop.exact, loop.fixed, constant)  # constant flows (copies of theirs) by value
+    key = (*map(id, objects), loop.exact, loop.fixed, constant, *parts)  # constant flows by value
     with _SHARING:
         entry = _SHARED.get(key)
         if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
             _SHARED.move_to_end(key)
             return entry[1]
-        _SHARED[key] = (objects, rates)
+        _SHARED[key] = (objects, code)
         if len(_SHARED) > 16:
             _SHARED.popitem(last=False)
-        return rates
+        return code
 
 
 _OWN_FLOWS = (None, None)  # the flow arguments that leave the loop's own wind and current to the traced code
@@ -842,7 +842,7 @@ class StraightLoop:
         self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
                                                 (traced.rates, traced.row, traced.sample))
         if not loop.continuous:  # the derivative reads no controller: loops alike share its code
-            self._rates = _shared(loop, self._rates, self.flows_traced)
+            self._rates = shared(loop, self._rates, self.flows_traced)
 
     def _velocities(self, t):
         """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, else
