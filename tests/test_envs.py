@@ -198,38 +198,42 @@ def test_the_steps_of_one_environment_share_one_straight_line_derivative(monkeyp
     assert len(traces) == 1
 
 
-def test_the_steps_of_a_vector_environment_share_one_columns_derivative(monkeypatch):
+@pytest.mark.parametrize("action", ["direct", "heading"])
+def test_the_steps_of_a_vector_environment_share_one_columns_derivative(action, monkeypatch):
     """N boats' steps build their loop each, with that period's gusty winds: the loops share the derivative's
     straight-line column code (sailsim.sim.columns), the winds its arguments, so only the first step traces
-    it and no step runs the generic derivative; an environment of another boat traces its own, and its
-    boats sail the single environment's episodes (whose one boat runs the code of sailsim.sim.straight).
-    (A continuous heading controller is read by the derivative and made anew each step: its steps run
-    the generic code.)"""
+    it and no step runs the generic derivative, with sail and rudder actions or heading ones (the
+    continuous heading controller, its reference set anew each step); an environment of another boat
+    traces its own.  Both sail as on the generic code, to 1e-9."""
     import dataclasses
 
     from sailsim.presets import DEFAULT_BOAT
-    from sailsim.sim import columns, core
+    from sailsim.sim import batch, columns, core
 
     traces, generic = [], []
     trace, derivative = columns.columns_code, core.Loop.derivative
     monkeypatch.setattr(columns, "columns_code", lambda *a, **k: traces.append(1) or trace(*a, **k))
     monkeypatch.setattr(core.Loop, "derivative", lambda *a: generic.append(1) or derivative(*a))
-    wind, count = GustyWind(speed=5.0, seed=3), 3
-    actions = np.random.default_rng(2).uniform(-1, 1, (6, count, 2))  # sail and rudder angles
-    env = SailVectorEnv("Heading", num_envs=count, episode_length=20.0, wind=wind)
-    env.reset(seed=1)
-    env.step(actions[0])
-    assert len(traces) == 1
-    for action in actions[1:]:
-        env.step(action)
-    assert len(traces) == 1 and not generic
+    count = 3
     sail = dataclasses.replace(DEFAULT_BOAT.sail, area=1.3 * DEFAULT_BOAT.sail.area)
-    options = dict(episode_length=20.0, wind=wind, boat=dataclasses.replace(DEFAULT_BOAT, sail=sail))
-    other, single = SailVectorEnv("Heading", num_envs=count, **options), SailEnv("Heading", **options)
-    error = np.abs(other.reset(seed=1)[0][0] - single.reset(seed=1)[0]).max()
-    for action in actions:
-        error = max(error, np.abs(other.step(action)[0][0] - single.step(action[0])[0]).max())
-    assert len(traces) == 2 and error <= 1e-9
+    boats = (DEFAULT_BOAT, dataclasses.replace(DEFAULT_BOAT, sail=sail))
+
+    def run(boat):
+        env = SailVectorEnv("Heading", num_envs=count, action=action, episode_length=20.0, boat=boat,
+                            wind=GustyWind(speed=5.0, seed=3))
+        observations = [env.reset(seed=1)[0]]
+        for actions in np.random.default_rng(2).uniform(-1, 1, (6, count, env.episodes.action_size)):
+            observations.append(env.step(actions)[0])
+        return np.array(observations)
+
+    fast = run(boats[0])
+    assert len(traces) == 1 and not generic
+    fast = [fast, run(boats[1])]
+    assert len(traces) == 2 and not generic
+    monkeypatch.setattr(batch._Engine, "use_columns", lambda engine, share=False: None)
+    for boat, observations in zip(boats, fast):
+        assert np.abs(run(boat) - observations).max() <= 1e-9
+    assert len(traces) == 2 and generic
 
 
 def test_waypoint_terminates_at_the_mark():

@@ -121,6 +121,8 @@ class Episodes:
     ``task_options`` the task's own (see its class).
     """
 
+    _MEMOS = ("kept",)  # (sailsim.sim.programs: the NumPy steps' controller, its setpoint the last action)
+
     def __init__(self, task: str, scenario: Scenario, *, control_period: float = 0.5,
                  episode_length: float | None = None, action: str = "direct", dt: float = 0.05,
                  random_wind_direction: bool = True, initial_speed: float = 0.5, source: str = "environment",
@@ -156,7 +158,10 @@ class Episodes:
                         else current_model(current).velocity)
         self.sensors = scenario.sensors
         self.gains = scenario.control if isinstance(scenario.control, HeadingControl) else HeadingControl()
-        probe = self._controller()[0]
+        # the controller and setpoint of every NumPy step (the setpoint set before each period, read only
+        # at its samples): the engines of the steps share the derivative's code (sailsim.sim.straight)
+        self.kept = self._controller()
+        probe = self.kept[0]
         try:
             self.wind = WindModel(scenario.wind, self.period, self.n_steps * self.period + self.period)
             self.stepper = Stepper(self.model, self.boat, self.environment, self.current,
@@ -207,13 +212,15 @@ class Episodes:
 
     def _engine(self, state: EpisodeState, xp):
         count = state.k.shape[0]
-        controller, setpoint = self._controller()
+        controller, setpoint = self.kept if xp is np else self._controller()  # JAX's: of each trace
         sensors = self.sensors
         if sensors is not None:
             seed = state.seed ^ xp.asarray(sensors.seed, dtype=xp.uint64)
             sensors = dataclasses.replace(sensors, seed=seed)
         wind = self.wind.episode_wind(state.offset, state.gust, state.shift, state.k, xp)
-        return self.stepper.engine(count, wind, controller, sensors), setpoint
+        engine = self.stepper.engine(count, wind, controller, sensors)
+        engine.kept_controller = xp is np
+        return engine, setpoint
 
     def _time(self, state: EpisodeState):
         return state.k * self.stepper.steps * self.dt

@@ -274,6 +274,11 @@ class _Engine(Loop):
     """The closed loop of one batched run with its checked options and fixed-step pieces, shared by the
     NumPy loop of :func:`simulate_batch` and the compiled loop of :mod:`sailsim.sim.jax_backend`."""
 
+    #: Whether the controller is the object of earlier engines, what the derivative reads of it unchanged
+    #: (a learning environment's own): engines alike then share the derivative's code even where it is
+    #: continuous (:class:`sailsim.sim.straight.StraightLoop`, :meth:`use_columns`).
+    kept_controller = False
+
     def __init__(self, model, boat, state0, *, t_final, dt, method, environment, wind, current, delta_s,
                  delta_r, controller, actuators, sensors, exact, record_every, mean_window, mean_columns):
         wind, current = (v if callable(v) else np.asarray(v, dtype=float) for v in (wind, current))
@@ -326,7 +331,7 @@ class _Engine(Loop):
         if xp is np and self.count == 1:
             if "straight" not in self.__dict__:
                 # a learning environment builds an engine a step: their code shared, whatever their winds
-                self.straight = StraightLoop(self, trace_flows=False)
+                self.straight = StraightLoop(self, trace_flows=False, kept=self.kept_controller)
             derivative = self.straight.derivative
         elif xp is np and "columns" in self.__dict__:
             derivative = self.columns.derivative
@@ -341,10 +346,10 @@ class _Engine(Loop):
     def use_columns(self, share: bool = False) -> None:
         """Run N boats' derivative and samples through straight-line NumPy code (``self.columns``, a
         :class:`sailsim.sim.columns.ColumnsLoop`, its derivative's code shared with earlier engines of the
-        same boats where ``share``: not with a continuous controller, whose numbers the code holds) for
-        N >= 2: the NumPy driver's choice, made there (the JAX engine's attributes are its compiled run's
-        key)."""
-        if self.count > 1 and not (share and self.continuous):
+        same boats where ``share``: with a continuous controller, whose numbers the code holds, only a
+        :attr:`kept_controller`) for N >= 2: the NumPy driver's choice, made there (the JAX engine's
+        attributes are its compiled run's key)."""
+        if self.count > 1 and not (share and self.continuous and not self.kept_controller):
             self.columns = ColumnsLoop(self, self.count, share)
 
     def summands(self, t, y, hold):

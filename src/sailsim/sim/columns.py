@@ -533,8 +533,9 @@ class ColumnsLoop:
     from the sample's time, the step end of the sample).
 
     ``share``: the derivative's code is that of an earlier loop of the same count of boats that computes
-    what this one's does (:func:`sailsim.sim.straight.shared`), where the controller is a discrete one:
-    a learning environment builds a loop for every action of its N boats."""
+    what this one's does (:func:`sailsim.sim.straight.shared`: with a continuous controller, the same
+    object, of which the caller keeps what the derivative reads): a learning environment builds a loop for
+    every action of its N boats."""
 
     def __init__(self, loop, count: int, share: bool = False):
         self.loop = loop
@@ -547,8 +548,8 @@ class ColumnsLoop:
         else:
             self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
                 t, y, Hold(None, None, command))[0], plant, 1, trigonometry.recall, flows)
-            if share:
-                self._rates.functions = _straight.shared(loop, self._rates.functions, False, count)
+        if share:
+            self._rates.functions = _straight.shared(loop, self._rates.functions, False, count)
         self._sample = _Columns(loop, count, type(loop).sample, every, 0, trigonometry.keep, flows)
         self._summands = _Columns(loop, count, type(loop).summands, every, 0, trigonometry.recall, flows)
 

@@ -789,11 +789,13 @@ def shared(loop, code, flows_traced: bool, *parts):
     """The code of the derivative of an earlier loop that computes what ``loop``'s does (the same model,
     boat, environment and actuators by identity, the time-varying wind and current too where they are
     traced with it, the same force and constant wind and current, the same ``parts``, such as a count of
-    boats; a discrete controller, which the derivative does not read), else ``code``, kept for the loops
-    to come: a learning environment builds a loop for every action, with the same boat."""
+    boats; a discrete controller, which the derivative does not read, or the same continuous one, whose
+    owner keeps what the derivative reads of it), else ``code``, kept for the loops to come: a learning
+    environment builds a loop for every action, with the same boat."""
     flows = (loop.wind, loop.current)
     objects = (loop.model, loop.boat, loop.environment, loop.actuators,
-               *(v for v in flows if flows_traced and callable(v)))
+               *(v for v in flows if flows_traced and callable(v)), *((loop.controller,) if loop.continuous
+                                                                    else ()))
     constant = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in flows)
     key = (*map(id, objects), loop.exact, loop.fixed, constant, *parts)  # constant flows by value
     with _SHARING:
@@ -819,9 +821,13 @@ class StraightLoop:
     sine are straight-line code too, a quarter of the cost of the generic code's at every call), unless
     ``trace_flows`` is False (a loop built for one step, as a learning environment's: loops of other flow
     objects then share their code); one that does not trace (a user's function with Python control flow)
-    is evaluated before each call instead and given to the code as its argument."""
+    is evaluated before each call instead and given to the code as its argument.
 
-    def __init__(self, loop, trace_flows: bool = True):
+    The derivative's code is shared with earlier loops alike (:func:`shared`) where the controller is
+    discrete, or continuous and ``kept``: the same object for every loop, what the derivative reads of it
+    unchanged (a learning environment's own heading controller, whose reference only its samples read)."""
+
+    def __init__(self, loop, trace_flows: bool = True, kept: bool = False):
         self.loop = loop
         self.traced = traced = copy.copy(loop)
         traced.check = False  # commands checked on the numbers, below
@@ -841,7 +847,7 @@ class StraightLoop:
 
         self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
                                                 (traced.rates, traced.row, traced.sample))
-        if not loop.continuous:  # the derivative reads no controller: loops alike share its code
+        if kept or not loop.continuous:  # loops alike share the derivative's code
             self._rates = shared(loop, self._rates, self.flows_traced)
 
     def _velocities(self, t):
