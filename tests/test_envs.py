@@ -181,15 +181,17 @@ def test_gusts_are_the_gusty_models_process():
     assert shift[:, 1].std() == pytest.approx(0.2, rel=0.06)
 
 
-def test_the_steps_of_one_environment_share_one_straight_line_derivative(monkeypatch):
+@pytest.mark.parametrize("action", ["direct", "heading"])
+def test_the_steps_of_one_environment_share_one_straight_line_derivative(action, monkeypatch):
     """A step builds its loop of one boat, with that period's gusty wind (a new function of the time): the
-    loops share the derivative's straight-line code, its wind an argument, so only the first step traces."""
+    loops share the derivative's straight-line code, its wind an argument, so only the first step traces
+    (with heading actions, the environment's one continuous heading controller)."""
     from sailsim.sim import straight as module
 
     traces = []
     trace = module.straight
     monkeypatch.setattr(module, "straight", lambda *args: traces.append(1) or trace(*args))
-    env = SailEnv("Heading", episode_length=20.0, wind=GustyWind(speed=5.0, seed=3))
+    env = SailEnv("Heading", action=action, episode_length=20.0, wind=GustyWind(speed=5.0, seed=3))
     env.reset(seed=1)
     env.step(env.action_space.sample())
     assert len(traces) == 1
