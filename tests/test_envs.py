@@ -200,6 +200,25 @@ def test_the_steps_of_one_environment_share_one_straight_line_derivative(action,
     assert len(traces) == 1
 
 
+def test_the_environments_of_a_sync_vector_env_each_trace_once(monkeypatch):
+    """Gymnasium's SyncVectorEnv of 24 single environments: each keeps its derivative's code over its steps
+    (sailsim.sim.straight.MOST_SHARED codes are kept; 16 were, and each of them traced at every step), so
+    only its first step traces."""
+    from sailsim.sim import straight as module
+
+    traces = []
+    trace = module.straight
+    monkeypatch.setattr(module, "straight", lambda *args: traces.append(1) or trace(*args))
+    count = 24
+    sync = gym.make_vec("sailsim/Heading-v0", num_envs=count, vectorization_mode="sync", episode_length=5.0)
+    sync.reset(seed=0)
+    sync.step(np.zeros((count, 2)))
+    assert len(traces) == count
+    for _ in range(3):
+        sync.step(np.zeros((count, 2)))
+    assert len(traces) == count
+
+
 @pytest.mark.parametrize("action", ["direct", "heading"])
 def test_the_steps_of_a_vector_environment_share_one_columns_derivative(action, monkeypatch):
     """N boats' steps build their loop each, with that period's gusty winds: the loops share the derivative's

@@ -784,6 +784,10 @@ def compiled(function):
 _SHARED: OrderedDict = OrderedDict()  # derivatives' code by what they read: key -> (its objects, the code)
 _SHARING = threading.Lock()
 
+#: The most derivatives' codes kept by :func:`shared` (the least recently used go first; some 30 kB each
+#: with the objects they keep): one per environment of a Gymnasium ``SyncVectorEnv`` of that many.
+MOST_SHARED = 256
+
 
 def shared(loop, code, flows_traced: bool, *parts):
     """The code of the derivative of an earlier loop that computes what ``loop``'s does (the same model,
@@ -804,7 +808,7 @@ def shared(loop, code, flows_traced: bool, *parts):
             _SHARED.move_to_end(key)
             return entry[1]
         _SHARED[key] = (objects, code)
-        if len(_SHARED) > 16:
+        if len(_SHARED) > MOST_SHARED:
             _SHARED.popitem(last=False)
         return code
 
