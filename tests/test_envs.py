@@ -219,13 +219,14 @@ def test_the_environments_of_a_sync_vector_env_each_trace_once(monkeypatch):
     assert len(traces) == count
 
 
-@pytest.mark.parametrize("action", ["direct", "heading"])
-def test_the_steps_of_a_vector_environment_share_one_columns_derivative(action, monkeypatch):
+@pytest.mark.parametrize(("action", "options"), [("direct", {}), ("heading", {}), ("heading", HARD)],
+                         ids=["direct", "heading", "heading-hard"])
+def test_the_steps_of_a_vector_environment_share_one_columns_derivative(action, options, monkeypatch):
     """N boats' steps build their loop each, with that period's gusty winds: the loops share the derivative's
     straight-line column code (sailsim.sim.columns), the winds its arguments, so only the first step traces
     it and no step runs the generic derivative, with sail and rudder actions or heading ones (the
-    continuous heading controller, its reference set anew each step); an environment of another boat
-    traces its own.  Both sail as on the generic code, to 1e-9."""
+    continuous heading controller, its reference set anew each step; with sensors, servos and heel too);
+    an environment of another boat traces its own.  Both sail as on the generic code, to 1e-9."""
     import dataclasses
 
     from sailsim.presets import DEFAULT_BOAT
@@ -241,7 +242,7 @@ def test_the_steps_of_a_vector_environment_share_one_columns_derivative(action, 
 
     def run(boat):
         env = SailVectorEnv("Heading", num_envs=count, action=action, episode_length=20.0, boat=boat,
-                            wind=GustyWind(speed=5.0, seed=3))
+                            **{"wind": GustyWind(speed=5.0, seed=3), **options})
         observations = [env.reset(seed=1)[0]]
         for actions in np.random.default_rng(2).uniform(-1, 1, (6, count, env.episodes.action_size)):
             observations.append(env.step(actions)[0])

@@ -542,9 +542,9 @@ class ColumnsLoop:
         plant = ("boat", "environment", "actuators")
         every = (*plant, "controller", "sensors")
         trigonometry, flows = _Shared(), FlowsAt(loop)  # a sample's or summands' time is a stage's too
-        if loop.continuous:
-            self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold), every, 1,
-                                   trigonometry.recall, flows)
+        if loop.continuous:  # the controller's numbers, the sensors' presence (not their numbers, seeds)
+            self._rates = _Columns(loop, count, lambda traced, hold, t, y: traced.rates(t, y, hold),
+                                   (*plant, "controller"), 1, trigonometry.recall, flows)
         else:
             self._rates = _Columns(loop, count, lambda traced, command, t, y: traced.rates(
                 t, y, Hold(None, None, command))[0], plant, 1, trigonometry.recall, flows)

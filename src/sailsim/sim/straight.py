@@ -794,14 +794,16 @@ def shared(loop, code, flows_traced: bool, *parts):
     boat, environment and actuators by identity, the time-varying wind and current too where they are
     traced with it, the same force and constant wind and current, the same ``parts``, such as a count of
     boats; a discrete controller, which the derivative does not read, or the same continuous one, whose
-    owner keeps what the derivative reads of it), else ``code``, kept for the loops to come: a learning
-    environment builds a loop for every action, with the same boat."""
+    owner keeps what the derivative reads of it, and sensors or none alike: it then reads the held
+    measurement or the state), else ``code``, kept for the loops to come: a learning environment builds a
+    loop for every action, with the same boat."""
     flows = (loop.wind, loop.current)
     objects = (loop.model, loop.boat, loop.environment, loop.actuators,
                *(v for v in flows if flows_traced and callable(v)), *((loop.controller,) if loop.continuous
                                                                     else ()))
     constant = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in flows)
-    key = (*map(id, objects), loop.exact, loop.fixed, constant, *parts)  # constant flows by value
+    measured = loop.continuous and loop.sensors is not None
+    key = (*map(id, objects), loop.exact, loop.fixed, measured, constant, *parts)  # constant flows by value
     with _SHARING:
         entry = _SHARED.get(key)
         if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
