@@ -121,7 +121,7 @@ class Episodes:
     ``task_options`` the task's own (see its class).
     """
 
-    _MEMOS = ("kept",)  # (sailsim.sim.programs: the NumPy steps' controller, its setpoint the last action)
+    _MEMOS = ("_kept",)  # (sailsim.sim.programs: the NumPy steps' controller, its setpoint the last action)
 
     def __init__(self, task: str, scenario: Scenario, *, control_period: float = 0.5,
                  episode_length: float | None = None, action: str = "direct", dt: float = 0.05,
@@ -160,8 +160,8 @@ class Episodes:
         self.gains = scenario.control if isinstance(scenario.control, HeadingControl) else HeadingControl()
         # the controller and setpoint of every NumPy step (the setpoint set before each period, read only
         # at its samples): the engines of the steps share the derivative's code (sailsim.sim.straight)
-        self.kept = self._controller()
-        probe = self.kept[0]
+        self._kept = self._controller()
+        probe = self._kept[0]
         try:
             self.wind = WindModel(scenario.wind, self.period, self.n_steps * self.period + self.period)
             self.stepper = Stepper(self.model, self.boat, self.environment, self.current,
@@ -212,7 +212,7 @@ class Episodes:
 
     def _engine(self, state: EpisodeState, xp):
         count = state.k.shape[0]
-        controller, setpoint = self.kept if xp is np else self._controller()  # JAX's: of each trace
+        controller, setpoint = self._kept if xp is np else self._controller()  # JAX's: of each trace
         sensors = self.sensors
         if sensors is not None:
             seed = state.seed ^ xp.asarray(sensors.seed, dtype=xp.uint64)
