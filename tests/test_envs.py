@@ -258,6 +258,18 @@ def test_the_steps_of_a_vector_environment_share_one_columns_derivative(action, 
     assert len(traces) == 2 and generic
 
 
+def test_numpy_steps_leave_the_key_of_the_stored_jax_programs_alone():
+    """The controller that an environment keeps for its NumPy steps holds the last action: the description
+    of the episodes, part of the key of the JAX functional form's stored programs, leaves it out."""
+    from sailsim.sim.programs import describe
+
+    env = SailVectorEnv("Heading", num_envs=3, action="heading")
+    before = describe(env.episodes)
+    env.reset(seed=0)
+    env.step(np.full((3, 1), 0.4))
+    assert describe(env.episodes) == before
+
+
 def test_waypoint_terminates_at_the_mark():
     """A boat sailing by the guidance reaches a close mark and the episode ends there, with the bonus.
     The mark 11.9 m off, behind the boat (bearing -145 deg) and 68 deg off the wind: it turns, then
