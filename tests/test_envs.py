@@ -184,20 +184,34 @@ def test_gusts_are_the_gusty_models_process():
 @pytest.mark.parametrize("action", ["direct", "heading"])
 def test_the_steps_of_one_environment_share_one_straight_line_derivative(action, monkeypatch):
     """A step builds its loop of one boat, with that period's gusty wind (a new function of the time): the
-    loops share the derivative's straight-line code, its wind an argument, so only the first step traces
-    (with heading actions, the environment's one continuous heading controller)."""
+    loops share the derivative's straight-line code, which takes the wind's numbers of the period as
+    inputs and computes the wind itself, so only the first step traces and no Runge-Kutta stage calls the
+    wind (with heading actions, the environment's one continuous heading controller)."""
+    from sailsim.envs.wind import EpisodeWind
+    from sailsim.sim import batch
     from sailsim.sim import straight as module
 
-    traces = []
-    trace = module.straight
+    traces, winds, stepping = [], [], []
+    trace, wind, advance = module.straight, EpisodeWind.__call__, batch._Engine.advance
+
+    def advancing(*args):  # a Runge-Kutta step
+        stepping.append(1)
+        try:
+            return advance(*args)
+        finally:
+            stepping.clear()
+
     monkeypatch.setattr(module, "straight", lambda *args: traces.append(1) or trace(*args))
+    monkeypatch.setattr(EpisodeWind, "__call__", lambda *args: winds.extend(stepping) or wind(*args))
+    monkeypatch.setattr(batch._Engine, "advance", advancing)
     env = SailEnv("Heading", action=action, episode_length=20.0, wind=GustyWind(speed=5.0, seed=3))
     env.reset(seed=1)
     env.step(env.action_space.sample())
     assert len(traces) == 1
+    winds.clear()
     for _ in range(6):
         env.step(env.action_space.sample())
-    assert len(traces) == 1
+    assert len(traces) == 1 and not winds
 
 
 def test_the_environments_of_a_sync_vector_env_each_trace_once(monkeypatch):

@@ -56,6 +56,17 @@ class EpisodeWind(NamedTuple):
         """The true wind velocity ``(N, 3)`` (inertial, m/s) at the times ``t`` ``(N,)`` (s)."""
         return wind_velocity(*self.at(t))
 
+    def split(self):
+        """``(base, numbers)``: the series, the same for every period of an environment, and this period's
+        numbers (``offset, start, grid_dt, gust, shift``), which the straight-line code of one boat's loop
+        takes as inputs (:mod:`sailsim.sim.straight`): the loops of all the periods share one code."""
+        return self.base, tuple(self[1:])
+
+    @classmethod
+    def joined(cls, base, numbers):
+        """The wind of ``base`` and ``numbers`` (:meth:`split`)."""
+        return cls(base, *numbers)
+
 
 class WindModel:
     """A ``[wind]`` model (:class:`sailsim.params.Wind` or a subclass) for episodes with control period

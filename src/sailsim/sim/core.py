@@ -109,9 +109,10 @@ class FlowsAt:
     so a fixed-step engine evaluates them half as often.  ``t`` may be ``(N,)`` (boats of their own clocks,
     as a learning environment's)."""
 
-    def __init__(self, loop):
+    def __init__(self, loop, skip=(False, False)):
+        """``skip``: for the wind and the current, whether to leave it out (None) even where it varies."""
         self.velocities = (loop.wind, loop.current)
-        self.varies = tuple(callable(v) for v in self.velocities)
+        self.varies = tuple(callable(v) and not left for v, left in zip(self.velocities, skip))
         self.last = (None, None)  # the time and the flows at it, replaced whole (one tuple)
 
     def __call__(self, t) -> list:

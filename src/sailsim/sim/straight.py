@@ -25,6 +25,7 @@ import math
 import re
 import threading
 from collections import OrderedDict
+from typing import NamedTuple
 
 import numpy as np
 
@@ -789,18 +790,19 @@ _SHARING = threading.Lock()
 MOST_SHARED = 256
 
 
-def shared(loop, code, flows_traced: bool, *parts):
+def shared(loop, code, flows_traced: bool, *parts, constants=()):
     """The code of the derivative of an earlier loop that computes what ``loop``'s does (the same model,
     boat, environment and actuators by identity, the time-varying wind and current too where they are
     traced with it, the same force and constant wind and current, the same ``parts``, such as a count of
     boats; a discrete controller, which the derivative does not read, or the same continuous one, whose
     owner keeps what the derivative reads of it, and sensors or none alike: it then reads the held
-    measurement or the state), else ``code``, kept for the loops to come: a learning environment builds a
-    loop for every action, with the same boat."""
+    measurement or the state; the same ``constants`` objects, such as the parts of split flows that the
+    code holds), else ``code``, kept for the loops to come: a learning environment builds a loop for every
+    action, with the same boat."""
     flows = (loop.wind, loop.current)
     objects = (loop.model, loop.boat, loop.environment, loop.actuators,
                *(v for v in flows if flows_traced and callable(v)), *((loop.controller,) if loop.continuous
-                                                                    else ()))
+                                                                    else ()), *constants)
     constant = tuple(None if callable(v) else (v.shape, v.tobytes()) for v in flows)
     measured = loop.continuous and loop.sensors is not None
     key = (*map(id, objects), loop.exact, loop.fixed, measured, constant, *parts)  # constant flows by value
@@ -818,6 +820,21 @@ def shared(loop, code, flows_traced: bool, *parts):
 _OWN_FLOWS = (None, None)  # the flow arguments that leave the loop's own wind and current to the traced code
 
 
+class _Numbers(NamedTuple):
+    """The numbers of a flow that splits itself (its ``split()``), given to the code as its flow argument:
+    the code rebuilds the flow from them (``joined``) with its constants, and evaluates it at each stage."""
+
+    numbers: tuple
+
+
+def _split(flow):
+    """``(constants, numbers)`` of a flow of a family that splits itself, as a learning environment's wind
+    of each period (:class:`sailsim.envs.wind.EpisodeWind`: its ``split()`` and ``joined(constants,
+    numbers)``); None for another flow."""
+    split = getattr(flow, "split", None)
+    return split() if callable(split) and callable(getattr(type(flow), "joined", None)) else None
+
+
 class StraightLoop:
     """The derivative and the rows of one boat's :class:`sailsim.sim.core.Loop` (N = 1) through straight-line
     code (:func:`straight`), the loop's own methods where that cannot run: the same numbers, the same
@@ -826,8 +843,9 @@ class StraightLoop:
     A wind or current that varies in time is traced with the loop (a series' interpolation and a tide's
     sine are straight-line code too, a quarter of the cost of the generic code's at every call), unless
     ``trace_flows`` is False (a loop built for one step, as a learning environment's: loops of other flow
-    objects then share their code); one that does not trace (a user's function with Python control flow)
-    is evaluated before each call instead and given to the code as its argument.
+    objects then share their code, a flow that splits itself into constants and numbers traced with its
+    numbers as inputs, others evaluated before each call); one that does not trace (a user's function with
+    Python control flow) is evaluated before each call instead and given to the code as its argument.
 
     The derivative's code is shared with earlier loops alike (:func:`shared`) where the controller is
     discrete, or continuous and ``kept``: the same object for every loop, what the derivative reads of it
@@ -837,16 +855,21 @@ class StraightLoop:
         self.loop = loop
         self.traced = traced = copy.copy(loop)
         traced.check = False  # commands checked on the numbers, below
-        self.flows = FlowsAt(loop)
-        self.flows_traced = trace_flows or not any(self.flows.varies)  # with the loop (until that fails)
+        own = (loop.wind, loop.current)
+        self.flows_traced = trace_flows or not any(map(callable, own))  # with the loop (until that fails)
+        splits = (None, None) if self.flows_traced else tuple(map(_split, own))
+        self.numbers = tuple(None if s is None else _Numbers(s[1]) for s in splits)  # their flow arguments
+        self.flows = FlowsAt(loop, skip=tuple(s is not None for s in splits))
 
         def traced_call(method):
             """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: a wind or
-            current given is the value at ``t`` of the loop's, None the loop's own (traced at ``t``)."""
+            current given is the value at ``t`` of the loop's, or the numbers of a flow of the loop's
+            family (:func:`_split`), None the loop's own (traced at ``t``)."""
 
             def call(hold, t, y, wind, current):
-                traced.wind, traced.current = (own if given is None else given for given, own in
-                                               zip((wind, current), (loop.wind, loop.current)))
+                traced.wind, traced.current = (
+                    mine if given is None else type(mine).joined(_split(mine)[0], given.numbers)
+                    if type(given) is _Numbers else given for given, mine in zip((wind, current), own))
                 return method(t, y, hold)
 
             return call
@@ -854,21 +877,25 @@ class StraightLoop:
         self._rates, self._row, self._sample = (_Compiled(traced_call(m)) for m in
                                                 (traced.rates, traced.row, traced.sample))
         if kept or not loop.continuous:  # loops alike share the derivative's code
-            self._rates = shared(loop, self._rates, self.flows_traced)
+            held = [x for flow, s in zip(own, splits) if s is not None for x in (type(flow), s[0])]
+            self._rates = shared(loop, self._rates, self.flows_traced, constants=held)
 
     def _velocities(self, t):
-        """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, else
-        its value (as the kernels take it)."""
-        return _OWN_FLOWS if self.flows_traced else self.flows(t)
+        """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, the
+        numbers of a split one, else its value (as the kernels take it)."""
+        if self.flows_traced:
+            return _OWN_FLOWS
+        return tuple(n if n is not None else v for n, v in zip(self.numbers, self.flows(t)))
 
     def _flows_outside(self) -> bool:
         """After a call that gave None: True (once) where a trace failed while the time-varying flows were
-        traced with the loop, which then takes their values as arguments."""
-        if not (self.flows_traced and any(self.flows.varies)):
+        traced with the loop or split, which then takes their values as arguments."""
+        split = any(n is not None for n in self.numbers)
+        if not (split or self.flows_traced and any(self.flows.varies)):
             return False
         codes = (code for fast in (self._rates, self._row, self._sample) for code in fast.cache.values())
         if any(code is False for code in codes):
-            self.flows_traced = False
+            self.flows_traced, self.numbers, self.flows = False, (None, None), FlowsAt(self.loop)
             return True
         return False
 
