@@ -121,7 +121,8 @@ class Episodes:
     ``task_options`` the task's own (see its class).
     """
 
-    _MEMOS = ("_kept",)  # (sailsim.sim.programs: the NumPy steps' controller, its setpoint the last action)
+    #: (sailsim.sim.programs) the NumPy steps' controller, its setpoint the last action; the last observations
+    _MEMOS = ("_kept", "_seen")
 
     def __init__(self, task: str, scenario: Scenario, *, control_period: float = 0.5,
                  episode_length: float | None = None, action: str = "direct", dt: float = 0.05,
@@ -162,6 +163,7 @@ class Episodes:
         # at its samples): the engines of the steps share the derivative's code (sailsim.sim.straight)
         self._kept = self._controller()
         probe = self._kept[0]
+        self._seen: tuple = ()  # ((state, its _observations), ...), the latest first
         try:
             self.wind = WindModel(scenario.wind, self.period, self.n_steps * self.period + self.period)
             self.stepper = Stepper(self.model, self.boat, self.environment, self.current,
@@ -264,10 +266,18 @@ class Episodes:
         return state._replace(y=y, hold=hold, failed=failed, k=k, gust=gust, shift=shift)
 
     def _observations(self, state: EpisodeState, xp):
-        """``(measured, exact, engine)`` at the episodes' times."""
+        """``(measured, exact, engine)`` at the episodes' times; in NumPy those of the last two states kept
+        (a step's observation, reward and end read its two states four times)."""
+        for seen, value in self._seen:
+            if seen is state:
+                return value
         engine, _ = self._engine(state, xp)
         t = self._time(state)
-        return engine.observation(t, state.y, state.hold), engine.observe(t, state.y), engine
+        exact = engine.observe(t, state.y)
+        value = exact if engine.sensors is None else engine.observation(t, state.y, state.hold), exact, engine
+        if xp is np:
+            self._seen = ((state, value), *self._seen[:1])
+        return value
 
     def observe(self, state: EpisodeState):
         """The observation ``(N, len(names))`` (float64), clipped to its bounds."""

@@ -860,16 +860,20 @@ class StraightLoop:
         splits = (None, None) if self.flows_traced else tuple(map(_split, own))
         self.numbers = tuple(None if s is None else _Numbers(s[1]) for s in splits)  # their flow arguments
         self.flows = FlowsAt(loop, skip=tuple(s is not None for s in splits))
+        self._held = (_NOT_YET, None)  # the last hold and the first argument of its calls
 
         def traced_call(method):
-            """``method`` of the traced loop, as a function of ``(hold, t, y, wind, current)``: a wind or
-            current given is the value at ``t`` of the loop's, or the numbers of a flow of the loop's
-            family (:func:`_split`), None the loop's own (traced at ``t``)."""
+            """``method`` of the traced loop, as a function of ``(first, t, y, wind, current)``: ``first``
+            the hold and, for the wind and the current, the numbers of a flow of the loop's family
+            (:func:`_split`) or None (:meth:`_first`); a wind or current given is its value at ``t``, None
+            the loop's own (traced at ``t``, or rebuilt from its numbers)."""
 
-            def call(hold, t, y, wind, current):
+            def call(first, t, y, wind, current):
+                hold, *numbers = first
                 traced.wind, traced.current = (
-                    mine if given is None else type(mine).joined(_split(mine)[0], given.numbers)
-                    if type(given) is _Numbers else given for given, mine in zip((wind, current), own))
+                    type(mine).joined(_split(mine)[0], n.numbers) if n is not None
+                    else mine if given is None else given
+                    for given, mine, n in zip((wind, current), own, numbers))
                 return method(t, y, hold)
 
             return call
@@ -880,12 +884,20 @@ class StraightLoop:
             held = [x for flow, s in zip(own, splits) if s is not None for x in (type(flow), s[0])]
             self._rates = shared(loop, self._rates, self.flows_traced, constants=held)
 
+    def _first(self, hold):
+        """The codes' first argument: ``hold`` and the split flows' numbers, one tuple per hold (a code
+        flattens its first argument once per object)."""
+        memo = self._held
+        if memo[0] is not hold:
+            memo = self._held = (hold, (hold, *self.numbers))
+        return memo[1]
+
     def _velocities(self, t):
-        """The flow arguments at ``t`` (s): None for a flow constant in time or traced with the loop, the
-        numbers of a split one, else its value (as the kernels take it)."""
-        if self.flows_traced:
+        """The flow arguments at ``t`` (s): None for a flow constant in time, traced with the loop or split
+        (its numbers in :meth:`_first`), else its value (as the kernels take it)."""
+        if self.flows_traced or not any(self.flows.varies):
             return _OWN_FLOWS
-        return tuple(n if n is not None else v for n, v in zip(self.numbers, self.flows(t)))
+        return self.flows(t)
 
     def _flows_outside(self) -> bool:
         """After a call that gave None: True (once) where a trace failed while the time-varying flows were
@@ -896,6 +908,7 @@ class StraightLoop:
         codes = (code for fast in (self._rates, self._row, self._sample) for code in fast.cache.values())
         if any(code is False for code in codes):
             self.flows_traced, self.numbers, self.flows = False, (None, None), FlowsAt(self.loop)
+            self._held = (_NOT_YET, None)
             return True
         return False
 
@@ -906,7 +919,7 @@ class StraightLoop:
 
     def derivative(self, t, y, hold):
         """``y_dot`` ``(1, m)`` at ``t`` (s), as :meth:`sailsim.sim.core.Loop.derivative`."""
-        out = self._rates(hold, t, y, *self._velocities(t))
+        out = self._rates(self._first(hold), t, y, *self._velocities(t))
         if out is None:
             return self.derivative(t, y, hold) if self._flows_outside() else self.loop.derivative(t, y, hold)
         y_dot, command = out
@@ -915,7 +928,7 @@ class StraightLoop:
 
     def row(self, t, y, hold):
         """A trajectory row at ``t`` (s), as :meth:`sailsim.sim.core.Loop.row`."""
-        out = self._row(hold, t, y, *self._velocities(t))
+        out = self._row(self._first(hold), t, y, *self._velocities(t))
         if out is None:
             return self.row(t, y, hold) if self._flows_outside() else self.loop.row(t, y, hold)
         if self.loop.continuous and not self.loop.servo:
@@ -925,7 +938,7 @@ class StraightLoop:
     def sample(self, t, y, hold):
         """``(y, hold)`` after the controller's sample at ``t`` (s), as
         :meth:`sailsim.sim.core.Loop.sample`."""
-        out = self._sample(hold, t, y, *self._velocities(t))
+        out = self._sample(self._first(hold), t, y, *self._velocities(t))
         if out is None:
             return self.sample(t, y, hold) if self._flows_outside() else self.loop.sample(t, y, hold)
         if not self.loop.continuous:
