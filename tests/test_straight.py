@@ -223,7 +223,8 @@ def test_one_boat_of_the_batched_numpy_engine_runs_straight_with_the_batch_numbe
     derivative = StraightLoop.derivative
 
     def counted(self, t, y, hold):
-        evaluations.append(self._rates(self._first(hold), t, y, None, None) is not None)  # the straight code ran
+        ran = self._rates(self._first(hold), t, y, None, None) is not None  # the straight-line code ran
+        evaluations.append(ran)
         return derivative(self, t, y, hold)
 
     monkeypatch.setattr(StraightLoop, "derivative", counted)
