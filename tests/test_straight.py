@@ -3,6 +3,7 @@
 import dataclasses
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -284,6 +285,73 @@ def test_loops_of_other_time_varying_winds_share_a_derivative_only_where_it_take
             close(derivatives[-1], plain.derivative(7.0, y, hold))
         assert not np.allclose(*derivatives)  # the two winds' numbers
         assert (pairs[1][1]._rates is pairs[0][1]._rates) == bool(options)
+
+
+class _Gust(NamedTuple):
+    """A wind that splits itself (as a learning environment's of each period): a series, the same for
+    every loop, and a gust ``(m/s)`` that grows at ``rate`` (m/s^2) from ``start`` (s), each loop's."""
+
+    series: object
+    start: float
+    rate: float
+
+    def __call__(self, t):
+        from sailsim.physics.frames import wind_velocity
+
+        speed, direction = self.series.at(t)
+        return wind_velocity(speed + self.rate * namespace(t).maximum(t - self.start, 0.0), direction)
+
+    def split(self):
+        return self.series, (self.start, self.rate)
+
+    @classmethod
+    def joined(cls, series, numbers):
+        return cls(series, *numbers)
+
+
+class _Branching(_Gust):
+    """The same wind with Python control flow on the time: it does not trace."""
+
+    def __call__(self, t):
+        return super().__call__(t) if float(np.max(t)) >= 0.0 else None
+
+
+@pytest.mark.parametrize("kind", [_Gust, _Branching])
+def test_a_wind_that_splits_itself_is_computed_by_the_code_from_its_numbers(kind):
+    """Where the wind is not traced with the loop (``trace_flows=False``), one that splits itself is: its
+    numbers are the code's inputs and its series a constant, so that loops of other numbers share one code
+    and no call evaluates the wind; one that does not trace is evaluated at each call instead.  Either
+    gives the generic code's derivatives."""
+    from sailsim.control import OpenLoop
+    from sailsim.environment import WindSeries
+    from sailsim.sim.core import Loop
+
+    case = numpy_run("step_response")
+    series = WindSeries(np.array([0.0, 10.0, 20.0]), np.array([5.0, 6.0, 5.0]), np.array([0.0, 0.3, 0.0]))
+    calls = []
+
+    class Counted(kind):
+        def __call__(self, t):
+            calls.append(t)
+            return super().__call__(t)
+
+    plant = np.array([[0.0, 0.0, 1.0, 1.5, 0.1, 0.0]])
+    controller = OpenLoop(-0.5, 0.0)
+    codes, derivatives = [], []
+    for start, rate in ((2.0, 0.1), (3.0, -0.2)):
+        wind = Counted(series, start, rate)
+        plain = Loop("3dof", case.boat, case.environment, wind, np.zeros(3), controller)
+        fast = StraightLoop(plain, trace_flows=False)
+        y, hold = plain.start(plant)
+        for t in (1.0, 7.0, 13.5):
+            calls.clear()
+            derivatives.append(fast.derivative(t, y, hold))
+            first = (start, t) == (2.0, 1.0)  # the call that traces
+            assert len(calls) == (int(first) if kind is _Gust else 1 + first)  # the trace's, and one a call
+            close(derivatives[-1], plain.derivative(t, y, hold))
+        codes.append(fast._rates)
+        assert (fast.numbers[0] is not None) == (kind is _Gust)
+    assert codes[0] is codes[1] and not np.allclose(derivatives[1], derivatives[4])
 
 
 def _foil_boats():
