@@ -731,7 +731,8 @@ _NOT_YET = object()
 class _Compiled:
     """A pure function compiled once per structure of its arguments (:func:`straight`); None where it
     cannot be (then or at a call whose numbers leave Python's float arithmetic).  Its first argument (the
-    loop's hold, the same object for all the calls of a segment) is flattened once per object."""
+    loop's hold with its split flows' numbers, the same object for all the calls of a segment:
+    :meth:`StraightLoop._first`) is flattened once per object."""
 
     _MEMOS = ("cache", "first")  # (sailsim.sim.programs)
 
@@ -821,8 +822,9 @@ _OWN_FLOWS = (None, None)  # the flow arguments that leave the loop's own wind a
 
 
 class _Numbers(NamedTuple):
-    """The numbers of a flow that splits itself (its ``split()``), given to the code as its flow argument:
-    the code rebuilds the flow from them (``joined``) with its constants, and evaluates it at each stage."""
+    """The numbers of a flow that splits itself (its ``split()``), given to the code in its first argument
+    (:meth:`StraightLoop._first`): the code rebuilds the flow from them (``joined``) with its constants, and
+    evaluates it at each stage."""
 
     numbers: tuple
 
