@@ -18,10 +18,14 @@
   as traced (``vectorise=False``);
 - ``--animate``: 200 frames of the triangle of ``examples/triangle.toml``;
 - the test suite (the README's command, ``python -m pytest``, in a child process): on a cold cache (a new
-  ``SAILSIM_CACHE``, as on a fresh machine: JAX compiles every program of the tests) and again on the
-  cache that run filled, wall and CPU seconds (the CPU of every process of the run); beside it the
-  machine's speed in the same run, a pure-Python loop (:func:`probe`), as a shared machine's speed
-  varies some threefold.  ``--no-tests`` leaves the row out (it takes two to four minutes).
+  ``SAILSIM_CACHE``, as on a fresh machine: JAX compiles every program of the tests), again on the cache
+  that run filled, and cold once more after the baseline, wall and CPU seconds (the CPU of every process
+  of the run); beside it, its baseline: the suite when issue 14 set the row (:data:`SUITE_BASELINE`,
+  80 to 130 s then), taken from git into a temporary directory and run cold as the README of then said
+  (``python -m pytest``, one process) with this environment's packages and that commit's sailsim; and
+  the machine's speed in the same run, a pure-Python loop (:func:`probe`), as a shared machine's speed
+  varies some fourfold.  ``--no-tests`` leaves the row out (it takes 15 to 20 minutes, half of them the
+  baseline's); ``--tests-only`` prints it alone.
 
 Wall clock on a shared machine: the load average is printed at the start and the end.
 """
@@ -209,15 +213,24 @@ def probe() -> float:
 #: The longest a run of the test suite may take (s): a hung run is stopped and said so.
 SUITE_TIMEOUT = 1800.0
 
+#: The tests as they were when the work on issue 14 began: the parent of its first commit (3884ae7), 178 test
+#: functions, run by its README's command ``python -m pytest`` (the issue gave 80 to 130 s for the suite of
+#: about then, and set the target under 60 s).
+SUITE_BASELINE = "b259bf69a6a0be2e60eb6730f7c69476f94fc755"
 
-def suite_run(cache: str) -> tuple[float, float, str]:
-    """Wall and CPU seconds of one ``python -m pytest`` of the project with ``SAILSIM_CACHE=cache``, and
-    its outcome (``639 passed``, with the failures' count if any)."""
+
+def suite_run(cache: str, tree: Path = ROOT, source: Path | None = None) -> tuple[float, float, str]:
+    """Wall and CPU seconds of one ``python -m pytest`` in ``tree`` with ``SAILSIM_CACHE=cache`` (and
+    ``source`` first on ``sys.path``: another tree's sailsim), and its outcome (``639 passed``, with the
+    failures' count if any)."""
+    environment = {**os.environ, "SAILSIM_CACHE": cache}
+    if source is not None:
+        environment["PYTHONPATH"] = os.pathsep.join(filter(None, (str(source), os.environ.get("PYTHONPATH"))))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     try:
-        done = subprocess.run([sys.executable, "-m", "pytest"], cwd=ROOT, capture_output=True, text=True,
-                              env={**os.environ, "SAILSIM_CACHE": cache}, timeout=SUITE_TIMEOUT)
+        done = subprocess.run([sys.executable, "-m", "pytest"], cwd=tree, capture_output=True, text=True,
+                              env=environment, timeout=SUITE_TIMEOUT)
         last = done.stdout.splitlines()[-1] if done.stdout else ""
         counts = ", ".join(re.findall(r"(\d+ (?:passed|failed|errors?))\b", last))
         outcome = counts or f"exit status {done.returncode}"
@@ -228,6 +241,20 @@ def suite_run(cache: str) -> tuple[float, float, str]:
     return seconds, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, outcome
 
 
+def baseline_run(folder: str) -> tuple[float, float, str] | str:
+    """:func:`suite_run` of the :data:`SUITE_BASELINE` commit's files (from git, into ``folder``) on a cold
+    cache; or why it cannot run (no git, a clone without that commit)."""
+    tree = Path(folder, "baseline")
+    try:
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", SUITE_BASELINE], capture_output=True,
+                                 check=True, timeout=120).stdout
+        tree.mkdir()
+        subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True, timeout=120)
+    except (OSError, subprocess.SubprocessError) as error:
+        return f"not run: the files of commit {SUITE_BASELINE[:7]} from git: {error}"
+    return suite_run(os.path.join(folder, "cache"), tree, tree / "src")
+
+
 def suite(rows: list) -> None:
     if importlib.util.find_spec("pytest") is None or not (ROOT / "tests").is_dir():
         rows.append(("test suite, python -m pytest", "not run: install the test extra, in a checkout", ""))
@@ -235,31 +262,44 @@ def suite(rows: list) -> None:
     speed = probe()
     with tempfile.TemporaryDirectory() as cache:
         cold, warm = suite_run(cache), suite_run(cache)
+    with tempfile.TemporaryDirectory() as folder:
+        baseline = baseline_run(folder)
+    with tempfile.TemporaryDirectory() as cache:
+        again = suite_run(cache)  # cold again: the two bracket the baseline's minutes
+    if isinstance(baseline, str):
+        against = baseline
+    else:
+        against = (f"cold {baseline[0]:.0f} s (CPU {baseline[1]:.0f} s; {baseline[2]}); its time / this "
+                   f"suite's cold (the mean of the two) {2 * baseline[0] / (cold[0] + again[0]):.1f}x")
+    after = probe()
     rows.append((
-        "test suite, python -m pytest, cold (a new cache) and warm",
+        "test suite, python -m pytest, cold (a new cache), warm, and cold again after the baseline",
         f"cold {cold[0]:.0f} s (CPU {cold[1]:.0f} s; {cold[2]}); warm {warm[0]:.0f} s (CPU {warm[1]:.0f} s; "
-        f"{warm[2]})",
-        f"the machine: a pure-Python loop in {speed:.2f} s ({FASTEST_PROBE} s at its fastest measured), "
-        f"{os.cpu_count()} CPUs",
+        f"{warm[2]}); cold {again[0]:.0f} s (CPU {again[1]:.0f} s; {again[2]})",
+        f"the suite of {SUITE_BASELINE[:7]} (issue 14's row: 80 to 130 s), {against}; the machine: a "
+        f"pure-Python loop in {speed:.2f} s before, {after:.2f} s after ({FASTEST_PROBE} s at its fastest "
+        f"measured), {os.cpu_count()} CPUs",
     ))
 
 
 def main() -> None:
     load = os.getloadavg()
     rows: list = []
-    one_boat(
-        rows,
-        "one boat, Fig. 4 closed loop, RK45 (rtol 1e-3), 100 s",
-        load_scenario(EXAMPLES / "step_response.toml"),
-    )
-    beat = dataclasses.replace(load_scenario(EXAMPLES / "upwind_beat.toml"), t_final=900.0)
-    one_boat(rows, "a 900 s mission (upwind_beat.toml)", beat)
-    one_boat(rows, "a 360 s course in gusts and a tide (gusty_course.toml)",
-             load_scenario(EXAMPLES / "gusty_course.toml"))
-    batched(rows)
-    sweep(rows)
-    animation(rows)
-    if "--no-tests" not in sys.argv[1:]:
+    options = sys.argv[1:]
+    if "--tests-only" not in options:
+        one_boat(
+            rows,
+            "one boat, Fig. 4 closed loop, RK45 (rtol 1e-3), 100 s",
+            load_scenario(EXAMPLES / "step_response.toml"),
+        )
+        beat = dataclasses.replace(load_scenario(EXAMPLES / "upwind_beat.toml"), t_final=900.0)
+        one_boat(rows, "a 900 s mission (upwind_beat.toml)", beat)
+        one_boat(rows, "a 360 s course in gusts and a tide (gusty_course.toml)",
+                 load_scenario(EXAMPLES / "gusty_course.toml"))
+        batched(rows)
+        sweep(rows)
+        animation(rows)
+    if "--no-tests" not in options:
         suite(rows)
     jax = "not installed"
     if HAVE_JAX:
