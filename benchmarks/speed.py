@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import io
 import os
 import re
 import resource
@@ -41,6 +42,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -246,11 +248,10 @@ def baseline_run(folder: str) -> tuple[float, float, str] | str:
     cache; or why it cannot run (no git, a clone without that commit)."""
     tree = Path(folder, "baseline")
     try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", SUITE_BASELINE], capture_output=True,
-                                 check=True, timeout=120).stdout
-        tree.mkdir()
-        subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True, timeout=120)
-    except (OSError, subprocess.SubprocessError) as error:
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=zip", SUITE_BASELINE],
+                                 capture_output=True, check=True, timeout=120).stdout
+        zipfile.ZipFile(io.BytesIO(archive)).extractall(tree)
+    except (OSError, subprocess.SubprocessError, zipfile.BadZipFile) as error:
         return f"not run: the files of commit {SUITE_BASELINE[:7]} from git: {error}"
     return suite_run(os.path.join(folder, "cache"), tree, tree / "src")
 
