@@ -252,7 +252,8 @@ def baseline_run(folder: str) -> tuple[float, float, str] | str:
                                  capture_output=True, check=True, timeout=120).stdout
         zipfile.ZipFile(io.BytesIO(archive)).extractall(tree)
     except (OSError, subprocess.SubprocessError, zipfile.BadZipFile) as error:
-        return f"not run: the files of commit {SUITE_BASELINE[:7]} from git: {error}"
+        said = (getattr(error, "stderr", None) or b"").decode(errors="replace").strip().splitlines()
+        return f"not run: the files of commit {SUITE_BASELINE[:7]} from git: {said[-1] if said else error}"
     return suite_run(os.path.join(folder, "cache"), tree, tree / "src")
 
 
